@@ -1,0 +1,40 @@
+# Two entry points: `make demo` and `make test`. Each sets up .venv when
+# missing (or when pyproject.toml changed), then runs.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+LAKE   ?= demo-lake
+
+.PHONY: demo test lint bench clean setup system-packages
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || { echo "affordlake needs Python >= 3.11 (set PYTHON=...)"; exit 1; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+# Debian packages some tests use (chromium for the survey's browser test,
+# Mesa's EGL for --renderer egl). Installs them when run as root; otherwise
+# says what is missing and those tests skip.
+system-packages:
+	@bash .ci/system-packages
+
+demo: $(STAMP)
+	$(BIN)/affordlake demo --lake $(LAKE)
+
+test: $(STAMP) system-packages
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: $(STAMP)
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(LAKE) .pytest_cache

@@ -1,0 +1,56 @@
+"""Atomic writes: a reader sees the old file or the whole new one, never half.
+
+Every file the project writes goes through these helpers: write to a temporary
+name in the same folder, flush to disk, then ``os.replace`` onto the target.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+
+@contextlib.contextmanager
+def atomic_path(target: Path) -> Iterator[Path]:
+    """Yield a temporary path next to ``target``; rename it onto ``target`` on success.
+
+    For writers that want a file name (pyarrow, PyAV, DuckDB ``COPY``). On an
+    exception the temporary file is removed and ``target`` is left as it was.
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_open(target: Path, mode: str = "wb") -> Iterator[IO]:
+    """Open a temporary file for writing; it replaces ``target`` when the block ends cleanly."""
+    if "w" not in mode:
+        raise ValueError("atomic_open is for writing")
+    with atomic_path(target) as tmp, open(tmp, mode) as f:
+        yield f
+
+
+def write_text(target: Path, text: str) -> None:
+    with atomic_open(target, "w") as f:
+        f.write(text)
+
+
+def is_temporary(path: Path) -> bool:
+    """True for a leftover of an interrupted atomic write (safe to delete)."""
+    name = Path(path).name
+    return name.startswith(".") and name.endswith(".tmp")

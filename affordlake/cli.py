@@ -1,0 +1,56 @@
+"""The ``affordlake`` command: one subcommand group per folder of the project.
+
+Each part registers its own subcommands in its ``commands.py``; those modules
+import nothing heavy at the top, so ``affordlake --help`` stays fast. Handlers
+import pybullet, duckdb, ... only when they run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from affordlake import __version__
+from affordlake.errors import AffordlakeError
+
+# Order is the order of --help: the pipeline's order.
+COMMAND_MODULES = (
+    "affordlake.sim_logger.commands",  # simulate
+    "affordlake.ingest.commands",  # ingest, labels, sql
+    "affordlake.survey.commands",  # survey
+    "affordlake.queries.commands",  # query, plot
+    "affordlake.demo",  # demo
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="affordlake",
+        description="Labeled robot affordance datasets: simulate, ingest, survey, query.",
+    )
+    parser.add_argument("--version", action="version", version=f"affordlake {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except AffordlakeError as exc:
+        print(f"affordlake: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("affordlake: interrupted; finished work is kept, rerun to resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Where things live inside a lake folder: one place to change the layout.
+
+A lake is a plain folder, laid out like a LeRobot dataset::
+
+    LAKE/
+      meta/info.json              what the lake holds (versions, counts)
+      episodes/<object_id>/<episode_id>.mcap   one MCAP log per episode
+      videos/<object_id>/<episode_id>.mp4      the episode's H.264 video
+      tables/<table>/*.parquet                 the Parquet tables (schemas/)
+      survey/answers.sqlite                    web-survey answers (SQLite, WAL)
+      cache/                                   derived, safe to delete
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Lake:
+    """Paths of one lake; creating the object touches nothing on disk."""
+
+    root: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", Path(self.root))
+
+    @property
+    def meta_dir(self) -> Path:
+        return self.root / "meta"
+
+    @property
+    def info_path(self) -> Path:
+        return self.meta_dir / "info.json"
+
+    @property
+    def episodes_dir(self) -> Path:
+        return self.root / "episodes"
+
+    @property
+    def videos_dir(self) -> Path:
+        return self.root / "videos"
+
+    @property
+    def tables_dir(self) -> Path:
+        return self.root / "tables"
+
+    @property
+    def survey_dir(self) -> Path:
+        return self.root / "survey"
+
+    @property
+    def cache_dir(self) -> Path:
+        return self.root / "cache"
+
+    def episode_mcap(self, object_id: str, episode_id: str) -> Path:
+        return self.episodes_dir / object_id / f"{episode_id}.mcap"
+
+    def episode_video(self, object_id: str, episode_id: str) -> Path:
+        return self.videos_dir / object_id / f"{episode_id}.mp4"
+
+    def table_dir(self, table: str) -> Path:
+        return self.tables_dir / table
+
+    def relative(self, path: Path) -> str:
+        """A path as stored in tables: relative to the lake, POSIX separators."""
+        return Path(path).resolve().relative_to(self.root.resolve()).as_posix()

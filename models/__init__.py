@@ -1,0 +1,1 @@
+"""Labeling-function models trained from the lake (scikit-learn estimators); none yet."""

@@ -1,0 +1,1 @@
+"""DuckDB queries over the lake (.sql files) and the runner that executes them."""

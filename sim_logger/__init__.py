@@ -1,0 +1,1 @@
+"""Simulated affordance episodes: PyBullet scene, random actions, MCAP episode logs."""
