@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from affordlake import __version__
@@ -47,6 +48,10 @@ def main(argv: list[str] | None = None) -> int:
     except AffordlakeError as exc:
         print(f"affordlake: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:
+        # The reader went away (`affordlake sql ... | head`): not an error of ours.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print("affordlake: interrupted; finished work is kept, rerun to resume", file=sys.stderr)
         return 130

@@ -1,9 +1,167 @@
-"""CLI subcommands of this part (registered by affordlake.cli; no heavy imports here)."""
+"""CLI subcommands of this part: ``query``, ``sql`` and ``plot``.
+
+Registered by affordlake.cli; nothing heavy is imported at module level (duckdb,
+pyarrow, matplotlib load inside the handlers), so ``affordlake --help`` stays fast.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from affordlake.errors import AffordlakeError
+
+FORMATS = ("table", "csv", "json", "parquet")
+PLOTS = ("label_frequencies", "cooccurrence", "cp_matrix", "hierarchy", "all")
+
+
+def _param(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), value
+
+
+def _params(pairs: list[tuple[str, str]] | None) -> dict[str, str]:
+    return dict(pairs or [])
+
+
+def _lake(args: argparse.Namespace) -> Path:
+    if not args.lake:
+        raise AffordlakeError("--lake DIR is required")
+    lake = Path(args.lake)
+    if not lake.is_dir():
+        raise AffordlakeError(f"--lake {lake}: no such folder")
+    return lake
+
+
+def _output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--format", choices=FORMATS, default="table", help="output format (default table)"
+    )
+    p.add_argument("--out", type=Path, help="write to FILE (atomically) instead of stdout")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add this part's subcommands."""
+    """Add ``query``, ``plot`` and ``sql``."""
+    p = subparsers.add_parser(
+        "query",
+        help="run a named label-analysis query (queries/*.sql) on a lake",
+        description="Run a named query of queries/*.sql on the lake's tables. "
+        "`affordlake query --list` shows the queries and their parameters.",
+    )
+    p.add_argument("name", nargs="?", help="query name (see --list)")
+    p.add_argument("--lake", help="lake folder")
+    p.add_argument(
+        "--list", action="store_true", help="list the queries, their parameters and defaults"
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_param,
+        metavar="KEY=VALUE",
+        help="set a query parameter (repeatable)",
+    )
+    p.add_argument(
+        "--wide", action="store_true", help="matrix queries: one row per a, one column per b"
+    )
+    p.add_argument(
+        "--show-sql", action="store_true", help="print the query's SQL instead of running it"
+    )
+    _output_options(p)
+    p.set_defaults(func=run_query_command)
+
+    p = subparsers.add_parser(
+        "plot",
+        help="plot label frequencies, co-occurrence, CP and the label hierarchy (PNG and SVG)",
+        description="Figures of the paper's Sec. V-B from a lake: label_frequencies (Fig. 5), "
+        "cooccurrence (Fig. 6), cp_matrix (Fig. 7), hierarchy (Fig. 8) or all.",
+    )
+    p.add_argument("name", choices=PLOTS, help="which figure (all: every one)")
+    p.add_argument("--lake", help="lake folder")
+    p.add_argument("--out", type=Path, required=True, help="folder for NAME.png and NAME.svg")
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_param,
+        metavar="KEY=VALUE",
+        help="query parameter (repeatable)",
+    )
+    p.add_argument(
+        "--thresholds",
+        default="0.5,0.7",
+        help="hierarchy: the two CP thresholds t to draw, comma-separated (default 0.5,0.7)",
+    )
+    p.set_defaults(func=run_plot_command)
+
+    if "sql" not in subparsers.choices:
+        p = subparsers.add_parser(
+            "sql",
+            help="ad-hoc DuckDB SQL on the lake's tables (one view per table)",
+            description="Run SQL on an in-memory DuckDB with one view per lake table "
+            "(episodes, responses, response_labels, labels, participants, objects, ...).",
+        )
+        p.add_argument("query", help='the SQL, e.g. "SELECT count(*) FROM episodes"')
+        p.add_argument("--lake", help="lake folder")
+        _output_options(p)
+        p.set_defaults(func=run_sql_command)
+
+
+def _print_list() -> None:
+    from affordlake.queries.catalog import list_queries
+
+    for q in list_queries():
+        print(f"{q.name}{'  [matrix: --wide]' if q.matrix_value else ''}")
+        print(f"    {q.summary}")
+        for prm in q.params:
+            default = prm.default if isinstance(prm.default, str) else str(prm.default).lower()
+            print(f"    --param {prm.name}={default}  ({prm.type.lower()}) {prm.description}")
+
+
+def run_query_command(args: argparse.Namespace) -> int:
+    if args.list:
+        _print_list()
+        return 0
+    if not args.name:
+        raise AffordlakeError("query: give a query NAME or --list")
+    from affordlake.queries.catalog import get_query
+
+    query = get_query(args.name)
+    if args.show_sql:
+        print(query.sql, end="")
+        return 0
+    from affordlake.queries.output import emit, to_wide
+    from affordlake.queries.runner import run_query
+
+    table = run_query(_lake(args), args.name, _params(args.param))
+    if args.wide:
+        if not query.matrix_value:
+            raise AffordlakeError(
+                f"query {args.name} is not a matrix; --wide is for matrix queries"
+            )
+        table = to_wide(table, query.matrix_value)
+    emit(table, args.format, args.out)
+    return 0
+
+
+def run_sql_command(args: argparse.Namespace) -> int:
+    from affordlake.queries.output import emit
+    from affordlake.queries.runner import run_sql
+
+    emit(run_sql(_lake(args), args.query), args.format, args.out)
+    return 0
+
+
+def run_plot_command(args: argparse.Namespace) -> int:
+    from affordlake.queries.plots import write_plots
+
+    try:
+        thresholds = tuple(float(t) for t in args.thresholds.split(","))
+    except ValueError:
+        raise AffordlakeError(
+            f"--thresholds {args.thresholds!r}: expected numbers like 0.5,0.7"
+        ) from None
+    written = write_plots(_lake(args), args.name, args.out, _params(args.param), thresholds)
+    for path in written:
+        print(path)
+    return 0

@@ -1,4 +1,10 @@
-"""A DuckDB connection with one view per lake table, named as in ``schemas/``."""
+"""A DuckDB connection with one view per lake table, named as in ``schemas/``.
+
+Besides the views it declares one type, ``valid_label``: an ENUM of the lake's
+label ids in ``label_order``. Queries that need one column per label
+(``training_set``) pivot on it, so the columns follow the lake's vocabulary
+(which is data, not code) in survey order.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,16 @@ import duckdb
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES
 from affordlake.tables import table_files
+
+LABEL_TYPE = "valid_label"
+
+
+def freeform_label(text: str) -> str | None:
+    """The lemmatised label of one freeform answer (the lake engineer's normaliser)."""
+    from affordlake.ingest.label_derive import normalise  # lemminflect: loads on first use
+
+    found = normalise(text)
+    return found.label if found else None
 
 
 def _sql_string(value: str) -> str:
@@ -33,4 +49,12 @@ def connect(lake: Lake | Path | str, threads: int | None = None) -> duckdb.DuckD
         else:
             con.register(f"_empty_{name}", spec.empty())
             con.execute(f"CREATE VIEW {name} AS SELECT * FROM _empty_{name}")
+    con.execute(
+        f"CREATE TYPE {LABEL_TYPE} AS ENUM ("
+        " SELECT label_id FROM labels WHERE label_id IS NOT NULL"
+        " GROUP BY label_id ORDER BY min(label_order), label_id)"
+    )
+    con.create_function(
+        "freeform_label", freeform_label, [duckdb.sqltype("VARCHAR")], duckdb.sqltype("VARCHAR")
+    )
     return con

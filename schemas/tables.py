@@ -27,7 +27,8 @@ class TableSchema:
     schema: pa.Schema
 
     def empty(self) -> pa.Table:
-        return self.schema.empty_table()
+        # Not ``schema.empty_table()``: that imports pandas (about a second).
+        return pa.Table.from_batches([], schema=self.schema)
 
     @property
     def columns(self) -> list[str]:
@@ -251,7 +252,7 @@ RESPONSES = TableSchema(
             field(
                 "response_id",
                 pa.string(),
-                "response id (given, or derived from source and participant+episode)",
+                "response id: as given, else derived (see docs/responses-format.md)",
             ),
             field(
                 "episode_id",
@@ -337,6 +338,37 @@ INGEST_ERRORS = TableSchema(
     ),
 )
 
+INGEST_BATCHES = TableSchema(
+    name="ingest_batches",
+    version=1,
+    description="One row per responses file ingested (or refused): what made a rerun a no-op.",
+    key=("batch_id",),
+    schema=pa.schema(
+        [
+            field(
+                "batch_id",
+                pa.string(),
+                "sha256 of (file content, format, default source), first 16 hex digits",
+            ),
+            field("source_file", pa.string(), "the input file's name"),
+            field("format", pa.string(), "csv | jsonl | mturk"),
+            field("file_sha256", pa.string(), "sha256 of the input file"),
+            field(
+                "status",
+                pa.string(),
+                "committed (rows are in the tables) | refused (rejects without --allow-rejects:"
+                " only rejected_responses got rows)",
+            ),
+            field("input_rows", pa.int64(), "data rows read from the file"),
+            field("accepted", pa.int64(), "rows added to responses"),
+            field("rejected", pa.int64(), "rows added to rejected_responses"),
+            field("skipped", pa.int64(), "rows skipped on purpose (mturk: Rejected assignments)"),
+            field("ingested_at", TIMESTAMP, "when the batch was read", unit="UTC"),
+            field("software_version", pa.string(), "affordlake version that ingested it"),
+        ]
+    ),
+)
+
 TABLES: dict[str, TableSchema] = {
     t.name: t
     for t in (
@@ -348,6 +380,7 @@ TABLES: dict[str, TableSchema] = {
         RESPONSE_LABELS,
         REJECTED_RESPONSES,
         INGEST_ERRORS,
+        INGEST_BATCHES,
     )
 }
 

@@ -3,7 +3,78 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add this part's subcommands."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate affordance episodes into a lake (MCAP + MP4 per episode)",
+        description="Simulate random push actions on the YCB objects with PyBullet; "
+        "one MCAP log (and one MP4) per episode. Rerunning resumes.",
+    )
+    p.add_argument("--lake", required=True, type=Path, help="lake folder (created if missing)")
+    p.add_argument(
+        "--objects",
+        default="all",
+        help="'all' or comma-separated YCB ids (e.g. 025_mug,055_baseball)",
+    )
+    p.add_argument("--episodes-per-object", type=int, default=2, metavar="N")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes")
+    p.add_argument(
+        "--video",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="render the camera (MCAP video + MP4); --no-video for physics only",
+    )
+    p.add_argument(
+        "--ycb-dir", type=Path, default=None, help="folder of real YCB meshes, one per id"
+    )
+    p.add_argument(
+        "--renderer",
+        choices=("tiny", "egl"),
+        default="tiny",
+        help="TinyRenderer (CPU) or PyBullet's eglRenderer plugin (GPU EGL, or Mesa llvmpipe)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def parse_objects(text: str) -> list[str] | None:
+    if text.strip() in ("", "all"):
+        return None
+    return [o.strip() for o in text.split(",") if o.strip()]
+
+
+def run(args: argparse.Namespace) -> int:
+    from affordlake.lake import Lake
+    from affordlake.sim_logger.batch import simulate
+
+    result = simulate(
+        args.lake,
+        objects=parse_objects(args.objects),
+        episodes_per_object=args.episodes_per_object,
+        seed=args.seed,
+        workers=args.workers,
+        video=args.video,
+        ycb_dir=args.ycb_dir,
+        renderer=args.renderer,
+        progress=not args.no_progress,
+    )
+    lake = Lake(args.lake)
+    print(
+        f"{len(result.finished)} episodes simulated, {len(result.skipped)} already done, "
+        f"{len(result.failed)} failed"
+    )
+    for eid, reason in result.failed:
+        print(f"  failed {eid}: {reason}")
+    print(f"episodes: {lake.episodes_dir}")
+    if args.video:
+        print(f"videos:   {lake.videos_dir}")
+    done = result.finished or result.skipped
+    if done:
+        oid = done[0].rsplit("-s", 1)[0]
+        print(f"open one in Rerun: rerun {lake.episode_mcap(oid, done[0])}")
+    return 1 if result.failed else 0

@@ -3,7 +3,123 @@
 from __future__ import annotations
 
 import argparse
+import os
+
+
+def _attention_check(text: str) -> tuple[str, frozenset[str]]:
+    episode, sep, labels = text.partition("=")
+    if not sep or not episode or not labels:
+        raise argparse.ArgumentTypeError("expected EPISODE_ID=LABEL[,LABEL...]")
+    return episode, frozenset(x.strip() for x in labels.split(",") if x.strip())
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add this part's subcommands."""
+    """Add the ``survey`` group: simulate, serve, export, hit, agreement."""
+    group = subparsers.add_parser("survey", help="labels from people: simulated crowd, web, MTurk")
+    sub = group.add_subparsers(dest="survey_command", metavar="SUBCOMMAND", required=True)
+
+    p = sub.add_parser(
+        "simulate", help="label the lake's episodes with a simulated crowd (a stand-in for people)"
+    )
+    p.add_argument("--lake", required=True, help="lake folder (episodes already simulated)")
+    p.add_argument("--responses", type=int, default=448, help="number of answers (paper: 448)")
+    p.add_argument("--seed", type=int, default=0, help="the crowd's seed (same seed, same answers)")
+    p.set_defaults(func=_simulate)
+
+    p = sub.add_parser("serve", help="run the web survey (FastAPI + uvicorn)")
+    p.add_argument("--lake", required=True)
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument(
+        "--attention-check",
+        type=_attention_check,
+        action="append",
+        default=[],
+        metavar="EPISODE=LABEL[,LABEL]",
+        help="an episode with a known answer; a participant who picks another"
+        " canonical label has all their answers marked as failing quality checks",
+    )
+    p.add_argument(
+        "--admin-token",
+        default=os.environ.get("AFFORDLAKE_SURVEY_ADMIN_TOKEN"),
+        help="enables GET /api/admin/answers with this bearer token"
+        " (default: $AFFORDLAKE_SURVEY_ADMIN_TOKEN; none: endpoint off)",
+    )
+    p.add_argument("--max-responses", type=int, default=10, help="answers per participant")
+    p.add_argument("--log-level", default="info")
+    p.set_defaults(func=_serve)
+
+    p = sub.add_parser("export", help="ingest the web survey's new answers into the lake")
+    p.add_argument("--lake", required=True)
+    p.add_argument("--allow-rejects", action="store_true")
+    p.set_defaults(func=_export)
+
+    p = sub.add_parser("hit", help="write an MTurk HIT input CSV and question template")
+    p.add_argument("--lake", required=True)
+    p.add_argument("--out", required=True, help="folder for hit-input.csv and hit-template.html")
+    p.add_argument("--video-base-url", required=True, help="where the lake's videos/ are hosted")
+    p.set_defaults(func=_hit)
+
+    p = sub.add_parser("agreement", help="Krippendorff's alpha and aggregated labels per episode")
+    p.add_argument("--lake", required=True)
+    p.add_argument("--source", default=None, help="only responses of this source")
+    p.add_argument("--out", default=None, help="write the aggregated labels here as CSV")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=_agreement)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from affordlake.survey.crowd import simulate_crowd
+    from affordlake.survey.crowd_stats import format_stats
+
+    summary = simulate_crowd(args.lake, responses=args.responses, seed=args.seed)
+    print(format_stats(summary.stats))
+    print(
+        f"ingested {summary.accepted} simulated responses (source=simulated: a stand-in for"
+        f" people) from {summary.participants} simulated participants, batch {summary.batch_id}"
+    )
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from affordlake.survey.app import create_app
+
+    app = create_app(
+        args.lake,
+        attention=dict(args.attention_check),
+        admin_token=args.admin_token,
+        max_responses=args.max_responses,
+    )
+    print(f"survey at http://{args.host}:{args.port}/?workerId=YOUR_ID  (API docs: /docs)")
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from affordlake.survey.export import export_answers
+
+    result = export_answers(args.lake, allow_rejects=args.allow_rejects)
+    if not result.exported and result.path is None:
+        print("no new web answers to export")
+    else:
+        print(f"exported {result.exported} web answers ({result.path}), batch {result.batch_id}")
+    return 0
+
+
+def _hit(args: argparse.Namespace) -> int:
+    from affordlake.survey.hit import write_hit
+
+    files = write_hit(args.lake, args.out, args.video_base_url)
+    for path in files:
+        print(path)
+    return 0
+
+
+def _agreement(args: argparse.Namespace) -> int:
+    from affordlake.survey.agreement import agreement_report, format_report
+
+    report = agreement_report(args.lake, source=args.source, out=args.out)
+    print(report.to_json() if args.json else format_report(report))
+    return 0

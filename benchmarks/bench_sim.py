@@ -1,0 +1,139 @@
+"""Speed of the simulated episodes, as ratios against baselines run in the same invocation.
+
+1. physics-only episode vs a raw PyBullet loop of the same scene and step count
+   (resetSimulation + load, IK + motor command + step each step)   target <= 1.2x
+2. episode with video vs that raw loop plus raw getCameraImage for the same
+   frame count                                                     target <= 1.3x
+3. --workers 2 vs --workers 1, episodes/s (physics only)           target >= 1.7x
+
+usage: python benchmarks/bench_sim.py [--episodes N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.lake import Lake
+from affordlake.sim_logger.batch import Task, _Worker, simulate
+from affordlake.sim_logger.catalog import default_catalog, select
+from affordlake.sim_logger.collision import collision_model
+from affordlake.sim_logger.episode import SimParams
+from affordlake.sim_logger.scene import build
+
+OBJECT = "002_master_chef_can"
+
+
+def raw_loop(client, spec, model, params: SimParams, frames: bool) -> None:
+    """The same scene and steps with nothing but PyBullet calls (no logging, no files)."""
+    import pybullet as p
+
+    robot = build(client, spec, model, np.array([0, 0, 0, 1.0]), visual=frames).robot
+    start, end = np.array([-0.1, 0.0, 0.1]), np.array([0.1, 0.0, 0.1])
+    view, proj = params.camera.view_matrix(), params.camera.projection_matrix()
+    motion, settle = params.steps(params.duration_s), params.steps(params.settle_s)
+    pre = params.steps(params.pre_settle_s)
+    frame_every = int(round(1.0 / (params.fps * params.timestep)))
+    for _ in range(pre):
+        p.stepSimulation(physicsClientId=client)
+    for k in range(motion + settle + 1):
+        if frames and k % frame_every == 0:
+            p.getCameraImage(
+                params.camera.width,
+                params.camera.height,
+                view,
+                proj,
+                renderer=p.ER_TINY_RENDERER,
+                shadow=0,
+                flags=p.ER_NO_SEGMENTATION_MASK,
+                physicsClientId=client,
+            )
+        if k == motion + settle:
+            break
+        if k < motion:
+            robot.command(robot.ik(start + (end - start) * ((k + 1) / motion)))
+        p.stepSimulation(physicsClientId=client)
+
+
+def timed(fn, repeats: int) -> float:
+    """Median seconds of ``fn`` over ``repeats`` runs."""
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--episodes", type=int, default=6, help="episodes per timing")
+    a = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sim_"))
+    try:
+        spec = select(default_catalog(), [OBJECT])[0]
+        model = collision_model(spec, tmp / "cache")
+        models = {OBJECT: model}
+        rows = []
+
+        # 1. physics only
+        params = SimParams(video=False)
+        worker = _Worker(tmp / "lake1", [spec], models, params)
+        idx = iter(range(10_000))
+        ours = timed(lambda: worker.run(Task(OBJECT, 0, next(idx))), a.episodes)
+        raw = timed(lambda: raw_loop(worker.client, spec, model, params, False), a.episodes)
+        rows.append(("physics-only episode / raw PyBullet loop", ours, raw, ours / raw, "<= 1.2"))
+
+        # 2. with video
+        vparams = SimParams(video=True)
+        vworker = _Worker(tmp / "lake2", [spec], models, vparams)
+        reps = max(2, a.episodes // 2)
+        ours_v = timed(lambda: vworker.run(Task(OBJECT, 0, next(idx))), reps)
+        raw_v = timed(lambda: raw_loop(vworker.client, spec, model, vparams, True), reps)
+        rows.append(
+            ("video episode / raw loop + getCameraImage", ours_v, raw_v, ours_v / raw_v, "<= 1.3")
+        )
+
+        # 3. workers
+        n = 4 * a.episodes
+
+        def batch(workers: int) -> float:
+            lake = tmp / f"lake_w{workers}"
+            t = time.perf_counter()
+            simulate(
+                lake,
+                objects=[OBJECT],
+                episodes_per_object=n,
+                workers=workers,
+                video=False,
+                progress=False,
+            )
+            dt = time.perf_counter() - t
+            shutil.rmtree(Lake(lake).episodes_dir)
+            return n / dt
+
+        simulate(tmp / "warm", objects=[OBJECT], episodes_per_object=1, video=False, progress=False)
+        shutil.copytree(tmp / "warm" / "cache", tmp / "lake_w1" / "cache")
+        shutil.copytree(tmp / "warm" / "cache", tmp / "lake_w2" / "cache")
+        w1, w2 = batch(1), batch(2)
+        rows.append(("episodes/s, --workers 2 / --workers 1", w2, w1, w2 / w1, ">= 1.7"))
+
+        print(f"{'measure':44s} {'ours':>9s} {'baseline':>9s} {'ratio':>7s}  target")
+        for name, x, y, r, target in rows:
+            print(f"{name:44s} {x:9.3f} {y:9.3f} {r:7.2f}  {target}")
+        print(
+            "(seconds per episode for rows 1-2, episodes/s for row 3; "
+            f"{OBJECT}, median of {a.episodes} physics / {reps} video episodes)"
+        )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,124 @@
+"""The ``episode`` Metadata record (string values) -> one ``episodes`` row and one ``objects`` row."""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import datetime
+
+from affordlake.ingest import features
+from affordlake.ingest.mcap_scan import ScanError
+
+NEEDED = (
+    "episode_id",
+    "object_id",
+    "seed",
+    "index",
+    "yaw0",
+    "action",
+    "effect",
+    "sim",
+    "software_version",
+    "object",
+    "contacts",
+    "start_pose",
+    "end_pose",
+)
+
+
+def _json(meta: dict[str, str], key: str) -> object:
+    try:
+        return json.loads(meta[key])
+    except json.JSONDecodeError as exc:
+        raise ScanError(f"metadata {key!r}: not valid JSON ({exc.msg})") from None
+
+
+def _numbers(meta: dict[str, str], key: str, n: int) -> list[float]:
+    value = _json(meta, key)
+    if not (isinstance(value, list) and len(value) == n):
+        raise ScanError(f"metadata {key!r}: expected a JSON array of {n} numbers")
+    try:
+        out = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ScanError(f"metadata {key!r}: expected a JSON array of {n} numbers") from None
+    if not all(math.isfinite(v) for v in out):
+        raise ScanError(f"metadata {key!r}: non-finite value")
+    return out
+
+
+def _number(text: str, key: str, kind: type = float) -> float | int:
+    try:
+        return kind(text)
+    except (TypeError, ValueError):
+        raise ScanError(f"metadata {key!r}: not a number ({text!r})") from None
+
+
+def episode_row(
+    meta: dict[str, str], *, mcap_path: str, sha256: str, size: int, now: datetime
+) -> tuple[dict, dict]:
+    """(episodes row, objects row) for one file, or ``ScanError`` naming the bad key."""
+    missing = [k for k in NEEDED if k not in meta]
+    if missing:
+        raise ScanError(f"metadata: missing key(s) {', '.join(missing)}")
+    action = _numbers(meta, "action", 6)
+    effect = _numbers(meta, "effect", 7)
+    start = _numbers(meta, "start_pose", 7)
+    end = _numbers(meta, "end_pose", 7)
+    contacts = _json(meta, "contacts")
+    obj = _json(meta, "object")
+    if not isinstance(contacts, dict) or not isinstance(obj, dict):
+        raise ScanError("metadata 'contacts'/'object': expected JSON objects")
+    try:
+        dims = [float(v) for v in obj["dimensions_m"]]
+        first = contacts.get("first_contact_s")
+        row = {
+            "episode_id": meta["episode_id"],
+            "object_id": meta["object_id"],
+            "seed": _number(meta["seed"], "seed", int),
+            "episode_index": _number(meta["index"], "index", int),
+            "yaw0": _number(meta["yaw0"], "yaw0"),
+            **{
+                f"a_{a}{e}": action[i]
+                for i, (e, a) in enumerate((e, a) for e in "0f" for a in "xyz")
+            },
+            **{
+                f"e_{c}": effect[i]
+                for i, c in enumerate(("dx", "dy", "dz", "qx", "qy", "qz", "qw"))
+            },
+            "translation_m": features.translation_m(effect),
+            "rotation_deg": features.rotation_deg(effect),
+            "final_tilt_deg": features.tilt_deg(end),
+            "yaw_change_deg": features.yaw_change_deg(start, end),
+            "any_contact": bool(contacts["any_contact"]),
+            "first_contact_s": None if first is None else float(first),
+            "max_normal_force_n": float(contacts["max_normal_force_n"]),
+            "contact_steps": int(contacts["contact_steps"]),
+            "mcap_path": mcap_path,
+            "video_path": meta.get("video") or None,
+            "mcap_sha256": sha256,
+            "mcap_bytes": size,
+            "sim_params": meta["sim"],
+            "created_at": now,
+            "software_version": meta["software_version"],
+        }
+        object_row = {
+            "object_id": str(obj["object_id"]),
+            "name": str(obj["name"]),
+            "mass_kg": float(obj["mass_kg"]),
+            "dim_x_m": dims[0],
+            "dim_y_m": dims[1],
+            "dim_z_m": dims[2],
+            "mesh_source": str(obj["mesh_source"]),
+            "mesh_sha256": str(obj["mesh_sha256"]),
+            "friction_lateral": float(obj["friction_lateral"]),
+            "friction_spinning": float(obj["friction_spinning"]),
+        }
+    except KeyError as exc:
+        raise ScanError(
+            f"metadata: missing field {exc.args[0]!r} in 'object' or 'contacts'"
+        ) from None
+    except (TypeError, ValueError, IndexError) as exc:
+        raise ScanError(f"metadata 'object'/'contacts': bad value ({exc})") from None
+    if object_row["object_id"] != row["object_id"]:
+        raise ScanError("metadata: object.object_id differs from object_id")
+    return row, object_row

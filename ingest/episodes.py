@@ -1,0 +1,221 @@
+"""``ingest_episodes``: the lake's MCAP logs into ``objects``, ``episodes``, ``ingest_errors``.
+
+Incremental and idempotent. A file whose (size, mtime) matches the scan cache
+(``LAKE/cache/episode-scan.json``, safe to delete) and whose row holds the
+cached sha256 is not even read; any other file is hashed, and parsed only when
+its sha256 is new. A new sha256 for a known path or episode id replaces that
+row; rows whose file has gone are kept (responses may refer to them) and
+counted as ``missing``. Files that cannot be read are reported and recorded
+in ``ingest_errors`` (which always describes the latest scan); the others
+still ingest. Everything lands in one ``tables.commit``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from affordlake import tables
+from affordlake.atomic import is_temporary, write_text
+from affordlake.ingest.episode_rows import episode_row
+from affordlake.ingest.locking import ingest_lock
+from affordlake.ingest.mcap_scan import ScanError, episode_metadata
+from affordlake.lake import Lake
+from affordlake.schemas.tables import EPISODES, INGEST_ERRORS, OBJECTS
+from affordlake.schemas.vocabulary import default_labels_table
+
+CACHE_NAME = "episode-scan.json"
+
+
+@dataclass
+class EpisodeIngestReport:
+    files: int = 0
+    added: int = 0
+    replaced: int = 0
+    unchanged: int = 0
+    missing: int = 0
+    objects: int = 0
+    errors: list[tuple[str, str]] = field(default_factory=list)  # (lake-relative path, reason)
+
+    def summary(self) -> str:
+        text = (
+            f"{self.files} MCAP files: {self.added} added, {self.replaced} replaced,"
+            f" {self.unchanged} unchanged, {len(self.errors)} unreadable"
+        )
+        if self.missing:
+            text += f"; {self.missing} episode rows whose MCAP file is gone (kept)"
+        return text + f"; {self.objects} objects"
+
+
+@dataclass
+class _Seen:
+    rel: str
+    size: int
+    mtime_ns: int
+    sha256: str | None = None
+    row: dict | None = None
+    object_row: dict | None = None
+    error: str | None = None
+
+
+def episode_files(lake: Lake) -> list[Path]:
+    """Every episode MCAP of the lake (``episodes/<object_id>/<episode_id>.mcap``)."""
+    if not lake.episodes_dir.is_dir():
+        return []
+    return sorted(
+        p for p in lake.episodes_dir.rglob("*.mcap") if p.is_file() and not is_temporary(p)
+    )
+
+
+def _scan(path: Path, seen: _Seen, known_sha: str | None, now: datetime) -> _Seen:
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        seen.error = f"cannot read ({exc.strerror})"
+        return seen
+    seen.size = len(data)
+    seen.sha256 = hashlib.sha256(data).hexdigest()
+    if seen.sha256 == known_sha:
+        return seen
+    try:
+        meta = episode_metadata(data)
+        row, obj = episode_row(
+            meta, mcap_path=seen.rel, sha256=seen.sha256, size=len(data), now=now
+        )
+        stem, folder = path.stem, path.parent.name
+        if row["episode_id"] != stem:
+            raise ScanError(f"metadata episode_id {row['episode_id']!r} differs from the file name")
+        if row["object_id"] != folder:
+            raise ScanError(f"metadata object_id {row['object_id']!r} differs from the folder name")
+    except ScanError as exc:
+        seen.error = str(exc)
+        return seen
+    seen.row, seen.object_row = row, obj
+    return seen
+
+
+def _rel(lake: Lake, path: Path) -> str:
+    """Lake-relative POSIX path of a file found under the lake (no resolve: 2,000 files)."""
+    return path.relative_to(lake.root).as_posix()
+
+
+def _load_cache(lake: Lake) -> dict:
+    path = lake.cache_dir / CACHE_NAME
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
+def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> EpisodeIngestReport:
+    """Scan the lake's episode MCAPs into its tables; see the module doc for the rules."""
+    lake = Lake(Path(lake_root))
+    report = EpisodeIngestReport()
+    now = datetime.now(UTC)
+    with ingest_lock(lake):
+        existing = tables.read_table(lake, "episodes")
+        by_path = {
+            r["mcap_path"]: r
+            for r in existing.select(["mcap_path", "episode_id", "mcap_sha256"]).to_pylist()
+        }
+        by_id = {r["episode_id"]: r["mcap_path"] for r in by_path.values()}
+        cache = _load_cache(lake)
+        files = episode_files(lake)
+        report.files = len(files)
+        todo: list[tuple[Path, _Seen, str | None]] = []
+        new_cache: dict[str, list] = {}
+        for path in files:
+            st = path.stat()
+            seen = _Seen(rel=_rel(lake, path), size=st.st_size, mtime_ns=st.st_mtime_ns)
+            known = by_path.get(seen.rel, {}).get("mcap_sha256")
+            hit = cache.get(seen.rel)
+            if known and hit == [seen.size, seen.mtime_ns, known]:
+                report.unchanged += 1
+                new_cache[seen.rel] = hit
+                continue
+            todo.append((path, seen, known))
+        with ThreadPoolExecutor(max_workers=workers or min(2, os.cpu_count() or 1)) as pool:
+            scanned = list(pool.map(lambda t: _scan(t[0], t[1], t[2], now), todo))
+
+        rows: list[dict] = []
+        objects: dict[str, dict] = {}
+        errors: dict[str, _Seen] = {}
+        replaced_ids: set[str] = set()
+        claimed: dict[str, str] = {}
+        for seen in scanned:
+            if seen.error is None and seen.row is None:  # same sha256 as its row
+                report.unchanged += 1
+                new_cache[seen.rel] = [seen.size, seen.mtime_ns, seen.sha256]
+                continue
+            if seen.row is not None:
+                eid = seen.row["episode_id"]
+                other = claimed.get(eid) or by_id.get(eid)
+                if other is not None and other != seen.rel and Path(lake.root / other).exists():
+                    seen.error = f"episode_id {eid!r} already comes from {other}"
+                    seen.row = None
+            if seen.error is not None:
+                errors[seen.rel] = seen
+                continue
+            eid = seen.row["episode_id"]
+            claimed[eid] = seen.rel
+            old_id = by_path.get(seen.rel, {}).get("episode_id")
+            if eid in by_id or old_id is not None:
+                replaced_ids.update(x for x in (eid if eid in by_id else None, old_id) if x)
+                report.replaced += 1
+            else:
+                report.added += 1
+            rows.append(seen.row)
+            objects[seen.object_row["object_id"]] = seen.object_row
+            new_cache[seen.rel] = [seen.size, seen.mtime_ns, seen.sha256]
+
+        on_disk = {_rel(lake, p) for p in files}
+        report.missing = sum(1 for p in by_path if p not in on_disk)
+        report.errors = sorted((s.rel, s.error) for s in errors.values())
+
+        append: dict[str, pa.Table] = {}
+        replace: dict[str, pa.Table] = {}
+        new_rows = pa.Table.from_pylist(rows, schema=EPISODES.schema)
+        if replaced_ids:
+            keep = existing.filter(
+                pc.invert(pc.is_in(existing["episode_id"], pa.array(sorted(replaced_ids))))
+            )
+            replace["episodes"] = pa.concat_tables([keep, new_rows])
+        elif rows:
+            append["episodes"] = new_rows
+        old_objects = tables.read_table(lake, "objects")
+        merged = {r["object_id"]: r for r in old_objects.to_pylist()}
+        if any(merged.get(k) != v for k, v in objects.items()):
+            merged.update(objects)
+            replace["objects"] = pa.Table.from_pylist(
+                [merged[k] for k in sorted(merged)], schema=OBJECTS.schema
+            )
+        report.objects = len(merged)
+        old_errors = {r["path"]: r for r in tables.read_table(lake, "ingest_errors").to_pylist()}
+        error_rows = []
+        for rel, reason in report.errors:
+            old = old_errors.get(rel)
+            same = old and old["reason"] == reason and old["file_bytes"] == errors[rel].size
+            error_rows.append(
+                old
+                if same
+                else {"path": rel, "reason": reason, "file_bytes": errors[rel].size, "seen_at": now}
+            )
+        if sorted(old_errors) != sorted(r["path"] for r in error_rows) or any(
+            old_errors.get(r["path"]) != r for r in error_rows
+        ):
+            replace["ingest_errors"] = pa.Table.from_pylist(error_rows, schema=INGEST_ERRORS.schema)
+        if tables.table_rows(lake, "labels") == 0 and not tables.table_files(lake, "labels"):
+            replace["labels"] = default_labels_table()
+        if append or replace:
+            tables.commit(lake, append=append, replace=replace)
+        lake.cache_dir.mkdir(parents=True, exist_ok=True)
+        write_text(lake.cache_dir / CACHE_NAME, json.dumps(new_cache, sort_keys=True))
+    return report

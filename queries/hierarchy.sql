@@ -1,0 +1,80 @@
+-- hierarchy: the label hierarchy at threshold t, as edges (Sec. III-E, Fig. 8).
+--
+-- With CP(a, b) = P(a | b) (see cp_matrix), for each pair of different labels:
+--     a ≡ b            when CP(a, b) > t and CP(b, a) > t   -> relation 'equivalent'
+--     b = child(a)     when CP(a, b) > t and CP(b, a) <= t  -> relation 'parent_of'
+--     unrelated        otherwise                             -> relation 'none'
+-- 'parent_of' rows read "a is the parent (the more general label) of b": most
+-- responses listing b also list a (tip -> touch: touch is tip's parent). An
+-- 'equivalent' or 'none' pair appears once, a before b in label_order. A CP
+-- that is undefined (a label nobody used) counts as 0. cp_ab = CP(a, b),
+-- cp_ba = CP(b, a). Same responses as `cooccurrence`.
+--
+-- @param t DOUBLE = 0.5 : the CP threshold t in [0, 1]
+-- @param all_pairs BOOLEAN = false : also list unrelated pairs (relation 'none')
+-- @param min_labels INTEGER = 2 : only responses with at least this many valid labels
+-- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+WITH vocab AS (
+    SELECT
+        label_id,
+        CASE
+            WHEN count(*) OVER () > 127 THEN error('hierarchy: more than 127 labels')
+            ELSE (row_number() OVER (ORDER BY label_order, label_id) - 1)::INTEGER
+        END AS bit
+    FROM labels
+),
+masks AS (
+    SELECT rl.response_id, bit_or(1::HUGEINT << v.bit) AS mask
+    FROM response_labels AS rl
+    JOIN vocab AS v ON v.label_id = rl.label
+    GROUP BY rl.response_id
+    HAVING bit_count(mask) >= $min_labels
+),
+mask_counts AS (
+    SELECT m.mask, count(*) AS responses
+    FROM masks AS m
+    SEMI JOIN responses AS r
+        ON r.response_id = m.response_id AND (r.passed_quality_checks OR NOT $passed_only)
+    GROUP BY m.mask
+),
+pairs AS (
+    SELECT
+        a.label_id AS a,
+        b.label_id AS b,
+        a.bit AS a_bit,
+        b.bit AS b_bit,
+        coalesce(sum(mc.responses), 0)::BIGINT AS n_ab
+    FROM vocab AS a
+    CROSS JOIN vocab AS b
+    LEFT JOIN mask_counts AS mc
+        ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
+    GROUP BY a.label_id, b.label_id, a.bit, b.bit
+),
+cp AS (
+    -- cp = CP(a, b) = P(a | b); 0 where b was used by nobody.
+    SELECT p.a, p.b, p.a_bit, p.b_bit,
+           CASE WHEN d.n_ab = 0 THEN 0.0 ELSE p.n_ab / d.n_ab END::DOUBLE AS cp
+    FROM pairs AS p
+    JOIN pairs AS d ON d.a = p.b AND d.b = p.b
+    WHERE p.a <> p.b
+),
+relations AS (
+    SELECT
+        x.a, x.b, x.a_bit, x.b_bit,
+        x.cp AS cp_ab,
+        y.cp AS cp_ba,
+        CASE
+            WHEN x.cp > $t AND y.cp > $t THEN 'equivalent'
+            WHEN x.cp > $t AND y.cp <= $t THEN 'parent_of'
+            WHEN y.cp > $t THEN 'child_of'
+            ELSE 'none'
+        END AS relation
+    FROM cp AS x
+    JOIN cp AS y ON y.a = x.b AND y.b = x.a
+)
+SELECT a, b, relation, cp_ab, cp_ba
+FROM relations
+WHERE relation = 'parent_of'
+   OR (relation = 'equivalent' AND a_bit < b_bit)
+   OR (relation = 'none' AND a_bit < b_bit AND $all_pairs)
+ORDER BY CASE relation WHEN 'equivalent' THEN 0 WHEN 'parent_of' THEN 1 ELSE 2 END, a_bit, b_bit

@@ -1,0 +1,59 @@
+"""Run a named query on a lake: ``run_query(lake, name, params) -> pyarrow.Table``.
+
+The Python side only binds parameters and executes the ``.sql`` file; every
+number comes from the SQL, so what a user reads in the file is what ran.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.queries.catalog import get_query
+from affordlake.queries.connection import connect
+
+
+def duckdb_error(exc: duckdb.Error, what: str) -> AffordlakeError:
+    """A DuckDB error as a one-line AffordlakeError."""
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return AffordlakeError(f"{what}: {first}")
+
+
+def run_sql(
+    lake: Lake | Path | str,
+    sql: str,
+    params: dict[str, object] | None = None,
+    *,
+    con: duckdb.DuckDBPyConnection | None = None,
+    what: str = "sql",
+) -> pa.Table:
+    """Any SQL on the lake's views (the ``affordlake sql`` command), as an Arrow table."""
+    con = con or connect(lake)
+    try:
+        relation = con.sql(sql, params=params or None)
+        if relation is None:
+            return pa.table({})
+        return relation.to_arrow_table()
+    except duckdb.Error as exc:
+        raise duckdb_error(exc, what) from exc
+
+
+def run_query(
+    lake: Lake | Path | str,
+    name: str,
+    params: dict[str, object] | None = None,
+    *,
+    con: duckdb.DuckDBPyConnection | None = None,
+) -> pa.Table:
+    """The result of query ``name`` with ``params`` over its declared defaults.
+
+    Unknown query or parameter, or a value of the wrong type: AffordlakeError
+    naming it. ``con`` reuses an open connection (several queries, one lake).
+    """
+    query = get_query(name)
+    bound = query.bind(params)
+    return run_sql(lake, query.sql, bound, con=con, what=f"query {name}")

@@ -1,0 +1,54 @@
+"""Random actions (paper Sec. III-C, IV-A): straight lines between two uniform cubes.
+
+a = (x0, y0, z0, xf, yf, zf) in a frame centred on the object's centroid and
+aligned with the world (not with the object). The start cube is centred on
+(-0.05, 0, 0.1) and the end cube on (0.05, 0, 0.1), both 0.2 m wide by
+default. The object's yaw is drawn first, then the action.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ActionSpace:
+    """The sampling volume V; sizes and centres are parameters (metres)."""
+
+    start_center: tuple[float, float, float] = (-0.05, 0.0, 0.1)
+    end_center: tuple[float, float, float] = (0.05, 0.0, 0.1)
+    start_size: tuple[float, float, float] = (0.2, 0.2, 0.2)
+    end_size: tuple[float, float, float] = (0.2, 0.2, 0.2)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Draw:
+    """What one episode draws: the object's initial yaw and its action."""
+
+    yaw0: float
+    action: np.ndarray = field(repr=False)  # (6,)
+
+
+def episode_rng(seed: int, object_id: str, index: int) -> np.random.Generator:
+    """The episode's own RNG: depends only on (seed, object, index), never on order."""
+    key = zlib.crc32(object_id.encode("utf-8"))
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, key, index])))
+
+
+def draw_yaw(rng: np.random.Generator) -> float:
+    return float(rng.uniform(-np.pi, np.pi))
+
+
+def draw_action(rng: np.random.Generator, space: ActionSpace) -> np.ndarray:
+    """One action: start and end uniform in their cubes."""
+    lo0 = np.subtract(space.start_center, np.divide(space.start_size, 2))
+    lo1 = np.subtract(space.end_center, np.divide(space.end_size, 2))
+    start = lo0 + rng.uniform(0.0, 1.0, 3) * np.asarray(space.start_size)
+    end = lo1 + rng.uniform(0.0, 1.0, 3) * np.asarray(space.end_size)
+    return np.concatenate([start, end])

@@ -1,0 +1,295 @@
+"""Many episodes: deterministic ids, worker processes, resume, progress.
+
+An episode is finished when its MCAP exists (it is written last, after the
+MP4, each by atomic rename), so a run killed at any point resumes where it
+stopped with no duplicate and no half file. Each episode's result depends only
+on (seed, object, index), never on the worker count or the order.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.atomic import is_temporary
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.sim_logger.catalog import ObjectSpec, load_catalog, select
+from affordlake.sim_logger.episode import EpisodeFailure, SimParams, episode_id
+
+RENDERERS = ("tiny", "egl")
+
+
+@dataclass
+class BatchResult:
+    finished: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)  # already done (resumed)
+    failed: list[tuple[str, str]] = field(default_factory=list)  # (episode_id, reason)
+
+
+@dataclass(frozen=True)
+class Task:
+    object_id: str
+    seed: int
+    index: int
+
+    @property
+    def episode_id(self) -> str:
+        return episode_id(self.object_id, self.seed, self.index)
+
+
+class _Worker:
+    """One process's PyBullet client and the objects it simulates."""
+
+    def __init__(self, lake_root: Path, specs, models, params: SimParams) -> None:
+        from affordlake.sim_logger.render import Renderer
+        from affordlake.sim_logger.scene import connect
+
+        self.lake = Lake(lake_root)
+        self.specs = {s.object_id: s for s in specs}
+        self.models = models
+        self.params = params
+        self.client = connect(params.renderer if params.video else "tiny")
+        self.renderer = (
+            Renderer(self.client, params.camera, params.renderer) if params.video else None
+        )
+
+    def run(self, task: Task) -> tuple[str, str, str]:
+        from affordlake.sim_logger.episode import run_episode
+        from affordlake.sim_logger.mcap_writer import episode_metadata, write_episode_mcap
+        from affordlake.sim_logger.video import encode_annexb, write_mp4
+
+        spec, model = self.specs[task.object_id], self.models[task.object_id]
+        eid = task.episode_id
+        try:
+            rec = run_episode(
+                self.client, spec, model, task.seed, task.index, self.params, self.renderer
+            )
+        except EpisodeFailure as exc:
+            return eid, "failed", str(exc)
+        except Exception as exc:  # a PyBullet error must not stop the batch
+            return eid, "failed", f"{type(exc).__name__}: {exc}"
+        video_rel = ""
+        packets: list[bytes] = []
+        if self.params.video:
+            mp4 = self.lake.episode_video(task.object_id, eid)
+            write_mp4(mp4, rec.frames, self.params.fps)
+            video_rel = self.lake.relative(mp4)
+            packets = encode_annexb(rec.frames, self.params.fps)
+        collision = {
+            "source": model.source,
+            "parts": len(model.parts),
+            "volume_m3": model.mass.volume_m3,
+            "centroid_in_mesh_m": [float(v) for v in model.mass.centroid],
+        }
+        meta = episode_metadata(rec, spec.metadata(), video_rel, collision)
+        points = np.concatenate(model.parts)  # so the 3D view shows the object moving
+        write_episode_mcap(self.lake.episode_mcap(task.object_id, eid), rec, packets, meta, points)
+        return eid, "finished", ""
+
+
+_WORKER: _Worker | None = None
+
+
+def _init_worker(lake_root, specs, models, params) -> None:
+    global _WORKER
+    _WORKER = _Worker(lake_root, specs, models, params)
+
+
+def _run_in_worker(task: Task) -> tuple[str, str, str]:
+    assert _WORKER is not None
+    return _WORKER.run(task)
+
+
+def is_done(lake: Lake, task: Task, video: bool) -> bool:
+    """A finished episode: its MCAP exists (and, if video is wanted, it has one)."""
+    mcap = lake.episode_mcap(task.object_id, task.episode_id)
+    if not mcap.is_file():
+        return False
+    if not video:
+        return True
+    from affordlake.sim_logger.reader import read_metadata
+
+    try:
+        rel = read_metadata(mcap).get("video", "")
+    except Exception:
+        return False
+    return bool(rel) and (lake.root / rel).is_file()
+
+
+def remove_leftovers(lake: Lake, object_ids: list[str]) -> None:
+    """Delete temporary files of an interrupted run (never seen as episodes)."""
+    for oid in object_ids:
+        for folder in (lake.episodes_dir / oid, lake.videos_dir / oid):
+            if folder.is_dir():
+                for path in folder.iterdir():
+                    if is_temporary(path):
+                        path.unlink(missing_ok=True)
+
+
+def check_renderer(renderer: str) -> None:
+    """Fail early, in one line, when the renderer cannot run here."""
+    if renderer not in RENDERERS:
+        raise AffordlakeError(f"unknown renderer {renderer!r} (choose tiny or egl)")
+    if renderer == "egl":
+        import pybullet as p
+
+        from affordlake.sim_logger.scene import connect
+
+        try:
+            client = connect("egl")
+        except RuntimeError as exc:
+            raise AffordlakeError(f"--renderer egl: {exc}") from None
+        p.disconnect(client)
+
+
+def _prepare_models(specs: list[ObjectSpec], cache_dir: Path) -> dict:
+    """Collision models, decomposed once here (serially) and shared with every worker."""
+    from affordlake.sim_logger.collision import collision_model
+
+    return {s.object_id: collision_model(s, cache_dir) for s in specs}
+
+
+def simulate(
+    lake_root: Path,
+    *,
+    objects: list[str] | None = None,
+    episodes_per_object: int = 2,
+    seed: int = 0,
+    workers: int = 1,
+    video: bool = True,
+    ycb_dir: Path | None = None,
+    renderer: str = "tiny",
+    progress: bool = True,
+    params: SimParams | None = None,
+) -> BatchResult:
+    """Simulate ``episodes_per_object`` episodes of each object into the lake; resumable."""
+    if episodes_per_object < 0:
+        raise AffordlakeError(f"--episodes-per-object must be >= 0, not {episodes_per_object}")
+    if workers < 1:
+        raise AffordlakeError(f"--workers must be >= 1, not {workers}")
+    specs = select(load_catalog(ycb_dir), objects)
+    params = replace(params or SimParams(), renderer=renderer, video=video)
+    if video:
+        check_renderer(renderer)
+    elif renderer not in RENDERERS:
+        raise AffordlakeError(f"unknown renderer {renderer!r} (choose tiny or egl)")
+    lake = Lake(Path(lake_root))
+    remove_leftovers(lake, [s.object_id for s in specs])
+
+    result = BatchResult()
+    todo: list[Task] = []
+    for spec in specs:
+        for index in range(episodes_per_object):
+            task = Task(spec.object_id, seed, index)
+            if is_done(lake, task, video):
+                result.skipped.append(task.episode_id)
+            else:
+                todo.append(task)
+    if not todo:
+        return result
+    needed = [s for s in specs if any(t.object_id == s.object_id for t in todo)]
+    models = _prepare_models(needed, lake.cache_dir)
+
+    if workers == 1 or len(todo) == 1:
+        worker = _Worker(lake.root, needed, models, params)
+        try:
+            with _progress(progress, len(todo), len(result.skipped)) as bar:
+                for task in todo:
+                    _record(result, worker.run(task), bar)
+        finally:
+            import pybullet as p
+
+            p.disconnect(worker.client)
+    else:
+        # fork: no re-import of the caller's __main__; the parent holds no
+        # PyBullet client, and the workers exist before the progress thread.
+        ctx = multiprocessing.get_context("fork")
+        with cf.ProcessPoolExecutor(
+            max_workers=min(workers, len(todo)),
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(lake.root, needed, models, params),
+        ) as pool:
+            futures = [pool.submit(_run_in_worker, t) for t in todo]
+            try:
+                with _progress(progress, len(todo), len(result.skipped)) as bar:
+                    for fut in cf.as_completed(futures):
+                        _record(result, fut.result(), bar)
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+    order = {t.episode_id: i for i, t in enumerate(todo)}
+    result.finished.sort(key=order.__getitem__)
+    result.failed.sort(key=lambda f: order[f[0]])
+    return result
+
+
+def _record(result: BatchResult, outcome: tuple[str, str, str], bar) -> None:
+    eid, status, reason = outcome
+    if status == "finished":
+        result.finished.append(eid)
+    else:
+        result.failed.append((eid, reason))
+        bar.log(f"episode {eid} failed: {reason}")
+    bar.advance()
+
+
+class _Bar:
+    """A rich progress bar with episodes/s, or nothing."""
+
+    def __init__(self, enabled: bool, total: int, skipped: int) -> None:
+        self.enabled, self.total, self.skipped = enabled, total, skipped
+        self._progress = None
+        self._task = None
+        self._start = time.monotonic()
+        self._done = 0
+
+    def __enter__(self) -> _Bar:
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._progress = Progress(
+                TextColumn("simulating"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[rate]}"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+            )
+            self._progress.__enter__()
+            self._task = self._progress.add_task("episodes", total=self.total, rate="")
+            if self.skipped:
+                self._progress.console.print(f"resuming: {self.skipped} episodes already done")
+        return self
+
+    def advance(self) -> None:
+        self._done += 1
+        if self._progress is not None:
+            rate = self._done / max(time.monotonic() - self._start, 1e-9)
+            self._progress.update(self._task, advance=1, rate=f"{rate:.2f} episodes/s")
+
+    def log(self, text: str) -> None:
+        if self._progress is not None:
+            self._progress.console.print(text, markup=False, highlight=False)
+
+    def __exit__(self, *exc) -> None:
+        if self._progress is not None:
+            self._progress.__exit__(*exc)
+
+
+def _progress(enabled: bool, total: int, skipped: int) -> _Bar:
+    return _Bar(enabled, total, skipped)

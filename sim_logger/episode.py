@@ -1,0 +1,247 @@
+"""One episode: yaw the object, draw an action, move along it with IK for 4 s, settle 1 s.
+
+Everything an episode records is a function of (seed, object, index) and the
+parameters: the world is rebuilt from scratch, the RNG is the episode's own,
+and times are simulated time, never the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from affordlake.sim_logger import robot as robot_mod
+from affordlake.sim_logger.actions import ActionSpace, draw_action, draw_yaw, episode_rng
+from affordlake.sim_logger.catalog import ObjectSpec
+from affordlake.sim_logger.collision import CollisionModel
+from affordlake.sim_logger.poses import effect, quat_conj, quat_mul
+from affordlake.sim_logger.render import Camera, Renderer
+from affordlake.sim_logger.scene import TIMESTEP, build
+
+
+class EpisodeFailure(Exception):
+    """An episode that cannot give a valid effect (IK, NaN, object through the floor)."""
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Physics and logging parameters; all of them go into the ``sim`` metadata."""
+
+    timestep: float = TIMESTEP
+    duration_s: float = 4.0  # the motion (paper Sec. IV-C1)
+    settle_s: float = 1.0  # then settling before the effect is measured
+    pre_settle_s: float = 0.5  # the object comes to rest, arm already at the start
+    pose_hz: float = 60.0  # FrameTransforms rate
+    fps: float = 15.0
+    renderer: str = "tiny"
+    video: bool = True
+    clearance_m: float = 0.005  # arm-object gap required at the start
+    max_draws: int = 200  # action re-draws allowed when the start touches the object
+    ik_tolerance_m: float = 0.01  # start/end points farther than this from the IK's reach fail
+    action_space: ActionSpace = field(default_factory=ActionSpace)
+    camera: Camera = field(default_factory=Camera)
+
+    def steps(self, seconds: float) -> int:
+        return int(round(seconds / self.timestep))
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["friction_lateral"] = 1.0
+        d["friction_spinning"] = 0.001
+        d["gravity"] = -9.81
+        d["width"] = self.camera.width
+        d["height"] = self.camera.height
+        d["robot"] = "franka_panda (pybullet_data)"
+        return d
+
+
+@dataclass
+class ContactStep:
+    """Robot-object contact points at one physics step (world frame)."""
+
+    time_s: float
+    positions: np.ndarray  # (k, 3) on the object
+    normals: np.ndarray  # (k, 3) from the object towards the robot
+    forces: np.ndarray  # (k,) normal force, N
+
+
+@dataclass
+class EpisodeRecord:
+    """All an episode logs, in memory, before it is written."""
+
+    episode_id: str
+    object_id: str
+    seed: int
+    index: int
+    yaw0: float
+    action: np.ndarray
+    draws: int
+    params: SimParams
+    times_s: np.ndarray  # (N,)
+    object_poses: np.ndarray  # (N, 7) centroid, object frame orientation
+    ee_poses: np.ndarray  # (N, 7)
+    contacts: list[ContactStep]
+    frames: list[np.ndarray]
+    frame_times_s: np.ndarray
+    ee_max_error_m: float
+    mesh_from_centroid: np.ndarray  # (7,) pose of the mesh frame in the object frame
+
+    @property
+    def effect(self) -> np.ndarray:
+        return effect(self.object_poses[0], self.object_poses[-1])
+
+    def contact_summary(self) -> dict:
+        forces = [float(c.forces.max()) for c in self.contacts if len(c.forces)]
+        return {
+            "any_contact": bool(self.contacts),
+            "first_contact_s": round(self.contacts[0].time_s, 6) if self.contacts else None,
+            "max_normal_force_n": max(forces) if forces else 0.0,
+            "contact_steps": len(self.contacts),
+        }
+
+
+def episode_id(object_id: str, seed: int, index: int) -> str:
+    return f"{object_id}-s{seed}-{index:04d}"
+
+
+def _reach_error(robot: robot_mod.Robot, target: np.ndarray, iterations: int = 40) -> float:
+    """How far the IK's best joint solution leaves the tool from ``target`` (arm teleported).
+
+    PyBullet's IK takes a damped step from the current joints, so it is rerun
+    from its own answer until it converges (~20 rounds from the parked arm).
+    """
+    err = float("inf")
+    for _ in range(iterations):
+        robot.reset(robot.ik(target))
+        err = float(np.linalg.norm(robot.ee_pose()[0] - target))
+        if err < 5e-4:
+            break
+    return err
+
+
+def run_episode(
+    client: int,
+    spec: ObjectSpec,
+    model: CollisionModel,
+    seed: int,
+    index: int,
+    params: SimParams | None = None,
+    renderer: Renderer | None = None,
+    action: np.ndarray | None = None,
+) -> EpisodeRecord:
+    """Simulate one episode in ``client`` (a fresh world is built); raise EpisodeFailure.
+
+    ``action`` replaces the random draw (the yaw is still drawn): for tests and
+    for replaying a chosen action.
+    """
+    import pybullet as p
+
+    params = params or SimParams()
+    eid = episode_id(spec.object_id, seed, index)
+    rng = episode_rng(seed, spec.object_id, index)
+    yaw0 = draw_yaw(rng)
+    yaw_q = np.array([0.0, 0.0, math.sin(yaw0 / 2.0), math.cos(yaw0 / 2.0)])
+    scene = build(client, spec, model, yaw_q, visual=params.video)
+    robot, body = scene.robot, scene.object_body
+    centroid0 = np.asarray(p.getBasePositionAndOrientation(body, physicsClientId=client)[0])
+
+    # Draw until the start pose leaves the arm clear of the object (the paper's
+    # start cube is meant to, but a 0.2 m cube can reach into a wide object).
+    given = action is not None
+    for draws in range(1, params.max_draws + 1):  # noqa: B007 (draws is recorded)
+        if given and draws > 1:
+            raise EpisodeFailure("the given action's start touches the object")
+        if not given:
+            action = draw_action(rng, params.action_space)
+        start, end = centroid0 + action[:3], centroid0 + action[3:]
+        err_end = _reach_error(robot, end)
+        err_start = _reach_error(robot, start)
+        if err_start > params.ik_tolerance_m or err_end > params.ik_tolerance_m:
+            which = "start" if err_start > params.ik_tolerance_m else "end"
+            raise EpisodeFailure(
+                f"IK failure: {which} point {np.round(start if which == 'start' else end, 3).tolist()}"
+                f" unreachable (off by {max(err_start, err_end) * 1000:.0f} mm)"
+            )
+        close = p.getClosestPoints(robot.body, body, params.clearance_m, physicsClientId=client)
+        if not close:
+            break
+    else:
+        raise EpisodeFailure(f"no action start clear of the object in {params.max_draws} draws")
+    q_start = robot.ik(start)
+    robot.command(q_start)
+    for _ in range(params.steps(params.pre_settle_s)):
+        p.stepSimulation(physicsClientId=client)
+
+    # The inertial frame PyBullet reports is the centroid along the principal
+    # axes; poses are logged in the object's own (mesh-aligned) orientation.
+    to_object = quat_conj(model.mass.principal_axes_quat)
+
+    motion, settle = params.steps(params.duration_s), params.steps(params.settle_s)
+    total = motion + settle
+    pose_every = max(1, int(round(1.0 / (params.pose_hz * params.timestep))))
+    frame_every = max(1, int(round(1.0 / (params.fps * params.timestep))))
+    times, obj, ee, frames, frame_times, contacts = [], [], [], [], [], []
+    max_err = 0.0
+    q_target = q_start
+    for k in range(total + 1):
+        t = k * params.timestep
+        if k % pose_every == 0 or k == total:
+            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            e_pos, e_orn = robot.ee_pose()
+            times.append(t)
+            obj.append((*pos, *orn))
+            ee.append((*e_pos, *e_orn))
+            if k <= motion:
+                target = start + (end - start) * (k / motion)
+                max_err = max(max_err, float(np.linalg.norm(e_pos - target)))
+            if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):
+                raise EpisodeFailure(f"NaN in the object pose at t={t:.3f}s")
+            if pos[2] < 0.0:
+                raise EpisodeFailure(
+                    f"object fell through the floor at t={t:.3f}s (centroid z={pos[2]:.3f} m)"
+                )
+            if abs(pos[0]) > 5.0 or abs(pos[1]) > 5.0:
+                raise EpisodeFailure(f"object left the scene at t={t:.3f}s")
+        if renderer is not None and k % frame_every == 0:
+            frames.append(renderer.render())
+            frame_times.append(t)
+        if k == total:
+            break
+        if k < motion:
+            q_target = robot.ik(start + (end - start) * ((k + 1) / motion))
+            robot.command(q_target)
+        p.stepSimulation(physicsClientId=client)
+        pts = p.getContactPoints(robot.body, body, physicsClientId=client)
+        if pts:
+            contacts.append(
+                ContactStep(
+                    time_s=(k + 1) * params.timestep,
+                    positions=np.array([c[6] for c in pts]),
+                    normals=np.array([c[7] for c in pts]),
+                    forces=np.array([c[9] for c in pts]),
+                )
+            )
+
+    obj_arr = np.asarray(obj, dtype=float)
+    obj_arr[:, 3:] = quat_mul(obj_arr[:, 3:], to_object)
+    mesh_from_centroid = np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]])
+    return EpisodeRecord(
+        episode_id=eid,
+        object_id=spec.object_id,
+        seed=seed,
+        index=index,
+        yaw0=yaw0,
+        action=action,
+        draws=draws,
+        params=params,
+        times_s=np.asarray(times),
+        object_poses=obj_arr,
+        ee_poses=np.asarray(ee, dtype=float),
+        contacts=contacts,
+        frames=frames,
+        frame_times_s=np.asarray(frame_times),
+        ee_max_error_m=max_err,
+        mesh_from_centroid=mesh_from_centroid,
+    )

@@ -1,0 +1,190 @@
+"""Write one episode as an MCAP file: zstd chunks, Protobuf Foxglove schemas.
+
+Foxglove and Rerun both draw these messages (see docs/episode-format.md).
+Every time in the file is simulated time from the start of the motion
+(log_time = publish_time = header stamp, in ns), so a seed gives the same
+bytes on every run.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.atomic import atomic_open
+from affordlake.sim_logger.episode import ContactStep, EpisodeRecord
+
+SCHEMA_VERSION = "1"
+WORLD = "world"
+OBJECT_FRAME = "object"
+OBJECT_MESH_FRAME = "object_mesh"
+EE_FRAME = "ee"
+ROBOT_BASE_FRAME = "robot_base"
+CAMERA_FRAME = "camera"
+
+TOPIC_TF = "/tf"
+TOPIC_TF_STATIC = "/tf_static"
+TOPIC_CONTACTS = "/contacts"
+TOPIC_VIDEO = "/camera/video"
+TOPIC_CALIBRATION = "/camera/calibration"
+TOPIC_OBJECT_POINTS = "/object/points"  # the collision hulls' vertices, in object_mesh
+
+# x, y, z, normal_x, normal_y, normal_z, normal_force: float32 each.
+CONTACT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z", "normal_force")
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _stamp(msg_ts, t_ns: int) -> None:
+    msg_ts.seconds, msg_ts.nanos = divmod(t_ns, 1_000_000_000)
+
+
+def _transform(parent: str, child: str, pose: np.ndarray, t_ns: int):
+    from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+
+    tf = FrameTransform(parent_frame_id=parent, child_frame_id=child)
+    _stamp(tf.timestamp, t_ns)
+    tf.translation.x, tf.translation.y, tf.translation.z = map(float, pose[:3])
+    r = tf.rotation
+    r.x, r.y, r.z, r.w = map(float, pose[3:7])
+    return tf
+
+
+def _pose_list(pose: np.ndarray) -> list[float]:
+    return [float(v) for v in pose]
+
+
+def episode_metadata(
+    rec: EpisodeRecord, object_meta: dict, video_rel: str, collision: dict
+) -> dict[str, str]:
+    """The ``episode`` Metadata record: everything ingest needs without reading messages."""
+    from affordlake import __version__
+
+    return {
+        "episode_id": rec.episode_id,
+        "object_id": rec.object_id,
+        "seed": str(rec.seed),
+        "index": str(rec.index),
+        "yaw0": repr(float(rec.yaw0)),
+        "action": json.dumps(_pose_list(rec.action)),
+        "effect": json.dumps(_pose_list(rec.effect)),
+        "sim": json.dumps(rec.params.to_json(), sort_keys=True),
+        "schema_version": SCHEMA_VERSION,
+        "software_version": __version__,
+        "object": json.dumps(object_meta, sort_keys=True),
+        "contacts": json.dumps(rec.contact_summary(), sort_keys=True),
+        "start_pose": json.dumps(_pose_list(rec.object_poses[0])),
+        "end_pose": json.dumps(_pose_list(rec.object_poses[-1])),
+        "video": video_rel,
+        "action_draws": str(rec.draws),
+        "ee_max_error_m": repr(round(rec.ee_max_error_m, 6)),
+        "collision": json.dumps(collision, sort_keys=True),
+        "frame_count": str(len(rec.frames)),
+    }
+
+
+def _static_transforms(rec: EpisodeRecord):
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    from affordlake.sim_logger.robot import BASE_POSITION
+
+    cam_pos, cam_q = rec.params.camera.optical_pose()
+    msg = FrameTransforms()
+    msg.transforms.append(
+        _transform(WORLD, ROBOT_BASE_FRAME, np.array([*BASE_POSITION, 0, 0, 0, 1.0]), 0)
+    )
+    msg.transforms.append(_transform(WORLD, CAMERA_FRAME, np.concatenate([cam_pos, cam_q]), 0))
+    msg.transforms.append(_transform(OBJECT_FRAME, OBJECT_MESH_FRAME, rec.mesh_from_centroid, 0))
+    return msg
+
+
+def _calibration(rec: EpisodeRecord):
+    from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+
+    cam = rec.params.camera
+    k = cam.intrinsics()
+    msg = CameraCalibration(frame_id=CAMERA_FRAME, width=cam.width, height=cam.height)
+    _stamp(msg.timestamp, 0)
+    msg.distortion_model = "plumb_bob"
+    msg.D.extend([0.0] * 5)
+    msg.K.extend(k.reshape(-1).tolist())
+    msg.R.extend([1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0])
+    msg.P.extend([k[0, 0], 0, k[0, 2], 0, 0, k[1, 1], k[1, 2], 0, 0, 0, 1.0, 0])
+    return msg
+
+
+def _point_cloud(frame: str, fields: tuple[str, ...], data: np.ndarray, t_ns: int):
+    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+
+    msg = PointCloud(frame_id=frame, point_stride=4 * len(fields))
+    _stamp(msg.timestamp, t_ns)
+    msg.pose.orientation.w = 1.0
+    for i, name in enumerate(fields):
+        msg.fields.append(
+            PackedElementField(name=name, offset=4 * i, type=PackedElementField.FLOAT32)
+        )
+    msg.data = np.asarray(data, dtype="<f4").tobytes()
+    return msg
+
+
+def _contacts(step, t_ns: int):
+    data = np.column_stack([step.positions, step.normals, step.forces[:, None]])
+    return _point_cloud(WORLD, CONTACT_FIELDS, data, t_ns)
+
+
+def write_episode_mcap(
+    target: Path,
+    rec: EpisodeRecord,
+    video_packets: list[bytes],
+    metadata: dict[str, str],
+    object_points: np.ndarray | None = None,
+) -> None:
+    """Write ``rec`` to ``target`` atomically, messages in time order."""
+    from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from mcap_protobuf.writer import Writer
+
+    # (time, order within a time, topic, message): sorted, so the file is in time order.
+    events: list[tuple[int, int, str, object]] = [
+        (0, 0, TOPIC_TF_STATIC, _static_transforms(rec)),
+        (0, 1, TOPIC_CALIBRATION, _calibration(rec)),
+    ]
+    if object_points is not None:
+        cloud = _point_cloud(OBJECT_MESH_FRAME, ("x", "y", "z"), object_points, 0)
+        events.append((0, 1, TOPIC_OBJECT_POINTS, cloud))
+    for t, obj, ee in zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True):
+        ns = _ns(t)
+        msg = FrameTransforms()
+        msg.transforms.append(_transform(WORLD, OBJECT_FRAME, obj, ns))
+        msg.transforms.append(_transform(WORLD, EE_FRAME, ee, ns))
+        events.append((ns, 2, TOPIC_TF, msg))
+    # Contacts each step they exist; an empty cloud at t = 0 and at the step
+    # after a contact ends, so a viewer never keeps showing a stale contact.
+    dt = rec.params.timestep
+    empty = ContactStep(0.0, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+    events.append((0, 3, TOPIC_CONTACTS, _contacts(empty, 0)))
+    for i, step in enumerate(rec.contacts):
+        ns = _ns(step.time_s)
+        events.append((ns, 3, TOPIC_CONTACTS, _contacts(step, ns)))
+        nxt = rec.contacts[i + 1].time_s if i + 1 < len(rec.contacts) else None
+        end = step.time_s + dt
+        if (nxt is None or nxt > end + dt / 2) and end <= rec.times_s[-1] + dt / 2:
+            events.append((_ns(end), 3, TOPIC_CONTACTS, _contacts(empty, _ns(end))))
+    for t, data in zip(rec.frame_times_s, video_packets, strict=True):
+        ns = _ns(t)
+        msg = CompressedVideo(frame_id=CAMERA_FRAME, data=data, format="h264")
+        _stamp(msg.timestamp, ns)
+        events.append((ns, 4, TOPIC_VIDEO, msg))
+    events.sort(key=lambda e: (e[0], e[1]))
+
+    with atomic_open(Path(target), "wb") as f:
+        writer = Writer(f, profile="")
+        writer.add_metadata("episode", metadata)
+        for ns, _, topic, msg in events:
+            writer.write_message(topic, msg, log_time=ns, publish_time=ns)
+        writer.finish()

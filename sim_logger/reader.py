@@ -1,0 +1,91 @@
+"""Read an episode MCAP back: metadata, trajectories, contacts (the survey's "crowd" uses it)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.sim_logger.mcap_writer import (
+    CONTACT_FIELDS,
+    EE_FRAME,
+    OBJECT_FRAME,
+    TOPIC_CONTACTS,
+    TOPIC_TF,
+    TOPIC_VIDEO,
+)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One robot-object contact point at one physics step (world frame)."""
+
+    time_s: float
+    position: np.ndarray  # (3,) on the object
+    normal: np.ndarray  # (3,) from the object towards the robot
+    normal_force_n: float
+
+
+@dataclass
+class EpisodeLog:
+    metadata: dict[str, str]
+    times_s: np.ndarray  # (N,) pose sample times
+    object_poses: np.ndarray  # (N, 7) world [x, y, z, qx, qy, qz, qw] of the centroid
+    ee_poses: np.ndarray  # (N, 7) world pose of the tool point
+    contacts: list[Contact]
+    frame_count: int
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """Only the ``episode`` Metadata record (reads the summary, not the messages)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == "episode":
+                return dict(record.metadata)
+    raise ValueError(f"{path}: no 'episode' metadata record")
+
+
+def _pose(tf) -> list[float]:
+    t, r = tf.translation, tf.rotation
+    return [t.x, t.y, t.z, r.x, r.y, r.z, r.w]
+
+
+def read_episode(path: Path) -> EpisodeLog:
+    """The whole episode as arrays."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    times, obj, ee, contacts = [], [], [], []
+    frames = 0
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        metadata = next(
+            (dict(m.metadata) for m in reader.iter_metadata() if m.name == "episode"), None
+        )
+        if metadata is None:
+            raise ValueError(f"{path}: no 'episode' metadata record")
+        topics = [TOPIC_TF, TOPIC_CONTACTS, TOPIC_VIDEO]
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+            t = message.log_time / 1e9
+            if channel.topic == TOPIC_TF:
+                by_child = {tf.child_frame_id: tf for tf in decoded.transforms}
+                times.append(t)
+                obj.append(_pose(by_child[OBJECT_FRAME]))
+                ee.append(_pose(by_child[EE_FRAME]))
+            elif channel.topic == TOPIC_CONTACTS:
+                data = np.frombuffer(decoded.data, dtype="<f4").reshape(-1, len(CONTACT_FIELDS))
+                for row in data.astype(float):
+                    contacts.append(Contact(t, row[0:3], row[3:6], float(row[6])))
+            else:
+                frames += 1
+    return EpisodeLog(
+        metadata=metadata,
+        times_s=np.asarray(times),
+        object_poses=np.asarray(obj, dtype=float).reshape(-1, 7),
+        ee_poses=np.asarray(ee, dtype=float).reshape(-1, 7),
+        contacts=contacts,
+        frame_count=frames,
+    )

@@ -1,0 +1,108 @@
+"""The arm: pybullet_data's Franka Panda standing in for the paper's Kinova Jaco + Robotiq 2F.
+
+Both are 7-DoF arms with a two-finger parallel gripper; the Panda ships with
+PyBullet (no download) and its hand is about the Robotiq's size. The gripper
+is held open, as in the paper's study. The tool point is ``panda_grasptarget``
+(between the fingertips), pointing straight down with the fingers spread
+along the world y axis, so a +x motion sweeps the open hand like a paddle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+URDF = "franka_panda/panda.urdf"
+ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
+FINGER_JOINTS = (9, 10)
+EE_LINK = 11  # panda_grasptarget
+FINGER_OPEN = 0.04  # m, each finger (fully open)
+# Mounted 0.55 m behind the object (-x), on the floor: every point of the
+# action volume is 0.4-0.75 m away, well inside the Panda's 0.855 m reach.
+BASE_POSITION = (-0.55, 0.0, 0.0)
+# Tool pointing down (-z), fingers spread along y.
+EE_QUAT = (1.0, 0.0, 0.0, 0.0)
+# Elbow-up rest posture that the null-space IK is pulled towards.
+REST_POSE = (0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785)
+# Where the arm waits while the world is built: swung aside (joint 1 at -90 deg).
+PARK_POSE = (-1.5708, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785)
+ARM_FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # N m, the URDF's limits
+
+
+@dataclass
+class Robot:
+    """A loaded Panda in one PyBullet client."""
+
+    client: int
+    body: int
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def load(cls, client: int) -> Robot:
+        import pybullet as p
+
+        body = p.loadURDF(
+            URDF,
+            BASE_POSITION,
+            useFixedBase=True,
+            physicsClientId=client,
+            flags=p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES,
+        )
+        lower = np.array([p.getJointInfo(body, j, physicsClientId=client)[8] for j in ARM_JOINTS])
+        upper = np.array([p.getJointInfo(body, j, physicsClientId=client)[9] for j in ARM_JOINTS])
+        robot = cls(client, body, lower, upper)
+        robot.reset(PARK_POSE)
+        return robot
+
+    def ik(self, position: np.ndarray) -> np.ndarray:
+        """Joint angles that put the tool point at ``position`` with the fixed orientation."""
+        import pybullet as p
+
+        q = p.calculateInverseKinematics(
+            self.body,
+            EE_LINK,
+            list(map(float, position)),
+            EE_QUAT,
+            lowerLimits=list(self.lower),
+            upperLimits=list(self.upper),
+            jointRanges=list(self.upper - self.lower),
+            restPoses=list(REST_POSE),
+            maxNumIterations=20,
+            residualThreshold=1e-4,
+            physicsClientId=self.client,
+        )
+        return np.asarray(q[: len(ARM_JOINTS)])
+
+    def reset(self, q: np.ndarray | tuple[float, ...]) -> None:
+        """Teleport the arm (no dynamics) and hold the gripper open."""
+        import pybullet as p
+
+        for j, v in zip(ARM_JOINTS, q, strict=True):
+            p.resetJointState(self.body, j, float(v), physicsClientId=self.client)
+        for j in FINGER_JOINTS:
+            p.resetJointState(self.body, j, FINGER_OPEN, physicsClientId=self.client)
+        self.command(q)
+
+    def command(self, q: np.ndarray | tuple[float, ...]) -> None:
+        """Position-control the arm to ``q``; fingers stay open."""
+        import pybullet as p
+
+        p.setJointMotorControlArray(
+            self.body,
+            list(ARM_JOINTS) + list(FINGER_JOINTS),
+            p.POSITION_CONTROL,
+            targetPositions=[float(v) for v in q] + [FINGER_OPEN, FINGER_OPEN],
+            forces=list(ARM_FORCES) + [20.0, 20.0],
+            physicsClientId=self.client,
+        )
+
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position and xyzw quaternion of the tool point."""
+        import pybullet as p
+
+        s = p.getLinkState(
+            self.body, EE_LINK, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        return np.asarray(s[4]), np.asarray(s[5])

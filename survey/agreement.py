@@ -1,0 +1,195 @@
+"""``affordlake survey agreement``: how much people agree, and one label per episode.
+
+Krippendorff's alpha (nominal) on the canonical label and on each valid label
+(ticked or not), over episodes with at least two answers that passed the
+quality checks; per episode, the majority canonical label and, where it has
+at least three answers, the Dawid-Skene estimate (which weighs each
+participant by how consistent they are with the others).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections import Counter, defaultdict
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.atomic import write_text
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.survey.dawid_skene import dawid_skene
+from affordlake.survey.vocabulary import load_labels
+
+MIN_FOR_ALPHA = 2
+MIN_FOR_DAWID_SKENE = 3
+
+
+@dataclass
+class EpisodeLabel:
+    episode_id: str
+    responses: int
+    majority: str
+    majority_share: float
+    tie: bool
+    dawid_skene: str | None
+    dawid_skene_p: float | None
+    valid_majority: list[str]  # labels ticked by more than half of the answers
+
+
+@dataclass
+class AgreementReport:
+    source: str | None
+    responses: int
+    episodes: int  # episodes with >= 2 answers (the ones alpha is computed on)
+    alpha_canonical: float | None
+    alpha_valid: dict[str, float | None]
+    per_episode: list[EpisodeLabel] = field(default_factory=list)
+    sources: dict[str, int] = field(default_factory=dict)  # answers per source
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=1)
+
+
+def _alpha(value_counts: np.ndarray) -> float | None:
+    """Nominal alpha from units x values counts; None where it is undefined (one value only)."""
+    import krippendorff
+
+    if value_counts.shape[0] == 0 or (value_counts.sum(axis=0) > 0).sum() < 2:
+        return None
+    value = float(krippendorff.alpha(value_counts=value_counts, level_of_measurement="nominal"))
+    return None if np.isnan(value) else value
+
+
+def _responses(lake: Lake, source: str | None) -> list[dict]:
+    from affordlake.queries.connection import connect
+
+    sql = (
+        "SELECT r.response_id, r.episode_id, r.participant_id, r.canonical_label, r.source,"
+        " coalesce((SELECT list(l.label) FROM response_labels l"
+        "  WHERE l.response_id = r.response_id), []) AS valid"
+        " FROM responses r WHERE r.passed_quality_checks AND r.canonical_label IS NOT NULL"
+        " AND r.episode_id IS NOT NULL"
+        + (" AND r.source = ?" if source else "")
+        + " ORDER BY r.episode_id, r.response_id"
+    )
+    cur = connect(lake).execute(sql, [source] if source else [])
+    names = [d[0] for d in cur.description]
+    return [dict(zip(names, row, strict=True)) for row in cur.fetchall()]
+
+
+def agreement(rows: list[dict], labels: list[str], source: str | None = None) -> AgreementReport:
+    """The report for answer rows (episode_id, participant_id, canonical_label, valid)."""
+    by_episode: dict[str, list[dict]] = defaultdict(list)
+    for row in rows:
+        by_episode[row["episode_id"]].append(row)
+    multi = sorted(e for e, rs in by_episode.items() if len(rs) >= MIN_FOR_ALPHA)
+    index = {lb: i for i, lb in enumerate(labels)}
+    canon = np.zeros((len(multi), len(labels)))
+    for u, eid in enumerate(multi):
+        for row in by_episode[eid]:
+            canon[u, index[row["canonical_label"]]] += 1
+    alpha_valid = {}
+    for lb in labels:
+        ticked = np.array(
+            [[sum(lb in r["valid"] for r in by_episode[e]), 0] for e in multi], dtype=float
+        ).reshape(-1, 2)
+        ticked[:, 1] = [len(by_episode[e]) for e in multi] - ticked[:, 0]
+        alpha_valid[lb] = _alpha(ticked)
+    ds_rows = [
+        (r["episode_id"], r["participant_id"], r["canonical_label"])
+        for e, rs in by_episode.items()
+        if len(rs) >= MIN_FOR_DAWID_SKENE
+        for r in rs
+    ]
+    ds = dawid_skene(ds_rows, labels) if ds_rows else None
+    per_episode = []
+    for eid in sorted(by_episode):
+        rs = by_episode[eid]
+        votes = Counter(r["canonical_label"] for r in rs)
+        top = max(votes.values())
+        leaders = [lb for lb in labels if votes.get(lb) == top]
+        in_ds = ds is not None and eid in ds.labels
+        per_episode.append(
+            EpisodeLabel(
+                episode_id=eid,
+                responses=len(rs),
+                majority=leaders[0],
+                majority_share=top / len(rs),
+                tie=len(leaders) > 1,
+                dawid_skene=ds.labels[eid] if in_ds else None,
+                dawid_skene_p=ds.posteriors[eid][ds.labels[eid]] if in_ds else None,
+                valid_majority=[
+                    lb for lb in labels if sum(lb in r["valid"] for r in rs) > len(rs) / 2
+                ],
+            )
+        )
+    return AgreementReport(
+        source=source,
+        responses=len(rows),
+        episodes=len(multi),
+        alpha_canonical=_alpha(canon),
+        alpha_valid=alpha_valid,
+        per_episode=per_episode,
+        sources=dict(Counter(r.get("source", "unknown") for r in rows)),
+    )
+
+
+def agreement_report(
+    lake_root: Path | str, source: str | None = None, out: Path | str | None = None
+) -> AgreementReport:
+    """Agreement over the lake's responses (optionally one source); ``out``: per-episode CSV."""
+    lake = Lake(Path(lake_root))
+    rows = _responses(lake, source)
+    if not rows:
+        raise AffordlakeError(
+            f"{lake.root}: no responses{f' of source {source}' if source else ''}"
+        )
+    report = agreement(rows, [lb.label_id for lb in load_labels(lake)], source)
+    if out is not None:
+        buf = io.StringIO()
+        names = list(asdict(report.per_episode[0]))
+        writer = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
+        writer.writeheader()
+        for ep in report.per_episode:
+            row = asdict(ep)
+            row["valid_majority"] = ";".join(ep.valid_majority)
+            writer.writerow(row)
+        write_text(Path(out), buf.getvalue())
+    return report
+
+
+def _fmt(value: float | None) -> str:
+    return "   n/a" if value is None else f"{value:6.3f}"
+
+
+def format_report(report: AgreementReport) -> str:
+    lines = [
+        f"{report.responses} responses{f' (source {report.source})' if report.source else ''};"
+        f" {report.episodes} episodes with >= {MIN_FOR_ALPHA} answers",
+        "sources: " + ", ".join(f"{s} {n}" for s, n in sorted(report.sources.items())),
+        f"Krippendorff's alpha (nominal), canonical label: {_fmt(report.alpha_canonical)}",
+        "Krippendorff's alpha (nominal), per valid label (ticked or not):",
+    ]
+    lines += [f"  {lb:<8} {_fmt(a)}" for lb, a in report.alpha_valid.items()]
+    lines.append(
+        f"  {'episode':<34} {'n':>3} {'majority':<9} {'share':>5} {'dawid-skene':<11} {'p':>5}"
+    )
+    for ep in report.per_episode:
+        ds = ep.dawid_skene or "-"
+        p = f"{ep.dawid_skene_p:5.2f}" if ep.dawid_skene_p is not None else "    -"
+        tie = "*" if ep.tie else " "
+        lines.append(
+            f"  {ep.episode_id:<34} {ep.responses:>3} {ep.majority:<8}{tie} {ep.majority_share:5.2f}"
+            f" {ds:<11} {p}"
+        )
+    if "simulated" in report.sources:
+        lines.insert(
+            1, "NOTE: includes simulated answers (a stand-in for people, source=simulated)"
+        )
+    if any(ep.tie for ep in report.per_episode):
+        lines.append("  * tie: the first label in survey order is shown")
+    return "\n".join(lines)

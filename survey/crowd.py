@@ -1,0 +1,217 @@
+"""``affordlake survey simulate``: a simulated crowd labels the lake's episodes.
+
+A stand-in for people so the pipeline runs without any: every row it writes
+has ``source = simulated``. Participants (``crowd_model``) watch episodes
+(``perception``: trajectory and contacts from the MCAP), are assigned like the
+web survey assigns people (fewest answers first, <= 10 each), and their
+answers go through the responses ingest as an interchange CSV. Same seed,
+same answers, bit for bit.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.atomic import is_temporary, write_text
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.survey.assign import next_episode
+from affordlake.survey.crowd_model import (
+    answers_per_person,
+    canonical,
+    draw_people,
+    freeform,
+    is_round,
+    perceive,
+    tick,
+)
+from affordlake.survey.crowd_stats import CrowdStats, crowd_stats
+from affordlake.survey.perception import EpisodeCues, episode_cues
+from affordlake.survey.vocabulary import load_labels
+
+CSV_FIELDS = (
+    "response_id",
+    "episode_id",
+    "participant_id",
+    "valid_labels",
+    "canonical_label",
+    "freeform",
+    "robot_familiarity",
+    "sex",
+    "english_first",
+    "submitted_at",
+    "source",
+    "work_time_s",
+    "passed_quality_checks",
+    "quality_reason",
+)
+MAX_PER_PARTICIPANT = 10
+START = datetime(2025, 10, 9, 7, 30, tzinfo=UTC)  # a fixed clock: deterministic output
+
+
+@dataclass(frozen=True)
+class CrowdSummary:
+    responses: int
+    participants: int
+    accepted: int  # rows the ingest added now (0 when the same crowd was already ingested)
+    batch_id: str | None
+    path: Path
+    stats: CrowdStats
+
+
+def _episode_files(lake: Lake) -> dict[str, Path]:
+    files = {}
+    for path in sorted(lake.episodes_dir.glob("*/*.mcap")):
+        if not is_temporary(path):
+            files[path.stem] = path
+    return files
+
+
+def _known_episodes(lake: Lake) -> set[str] | None:
+    from affordlake.tables import read_table
+
+    table = read_table(lake, "episodes", columns=["episode_id"])
+    return set(table.column("episode_id").to_pylist()) if table.num_rows else None
+
+
+def _object_dims(lake: Lake) -> dict[str, tuple[float, float, float]]:
+    from affordlake.tables import read_table
+
+    table = read_table(lake, "objects", columns=["object_id", "dim_x_m", "dim_y_m", "dim_z_m"])
+    return {r["object_id"]: (r["dim_x_m"], r["dim_y_m"], r["dim_z_m"]) for r in table.to_pylist()}
+
+
+def load_cues(lake: Lake) -> list[EpisodeCues]:
+    """Cues of every episode the lake's tables know (all MCAPs when the table is empty)."""
+    files = _episode_files(lake)
+    known = _known_episodes(lake)
+    ids = sorted(files if known is None else set(files) & known)
+    if not ids:
+        raise AffordlakeError(
+            f"{lake.episodes_dir}: no episodes to label (run `affordlake simulate` and"
+            " `affordlake ingest episodes` first)"
+        )
+    return [episode_cues(files[eid]) for eid in ids]
+
+
+def crowd_rows(
+    cues: list[EpisodeCues],
+    labels: list[str],
+    responses: int,
+    seed: int,
+    dims: dict[str, tuple[float, float, float]] | None = None,
+) -> list[dict]:
+    """The crowd's answers as interchange rows (pure: same inputs, same rows)."""
+    rng = np.random.default_rng([seed, 0xC0FFEE])
+    by_id = {c.episode_id: c for c in cues}
+    episodes = sorted(by_id)
+    cap = min(MAX_PER_PARTICIPANT, len(episodes))
+    # Enough people for the answers; demographics are quota-drawn over all of them.
+    sizes: list[int] = []
+    while sum(sizes) < responses:
+        sizes.append(answers_per_person(rng, cap))
+    sizes[-1] -= sum(sizes) - responses
+    people = draw_people(rng, len(sizes))
+    counts: dict[str, int] = {}
+    clock = START
+    rows = []
+    for person, size in zip(people, sizes, strict=True):
+        pid = f"sim-{seed}-{person.index:04d}"
+        answered: list[str] = []
+        for _ in range(size):
+            eid = next_episode(pid, episodes, answered, counts)
+            if eid is None:
+                break
+            answered.append(eid)
+            counts[eid] = counts.get(eid, 0) + 1
+            cue = by_id[eid]
+            seen = perceive(
+                cue, person, rng, round_object=is_round((dims or {}).get(cue.object_id))
+            )
+            chosen = canonical(seen, person, rng)
+            ticked = tick(seen, chosen, person, rng, labels)
+            work = float(np.round(rng.lognormal(np.log(25 if len(ticked) <= 1 else 40), 0.4), 1))
+            clock += timedelta(seconds=work + float(rng.exponential(20)))
+            rows.append(
+                {
+                    "response_id": f"sim-{seed}-{len(rows):05d}",
+                    "episode_id": eid,
+                    "participant_id": pid,
+                    "valid_labels": ticked,
+                    "canonical_label": chosen,
+                    "freeform": freeform(chosen, rng),
+                    "robot_familiarity": person.robot_familiarity,
+                    "sex": person.sex,
+                    "english_first": person.english_first,
+                    "submitted_at": clock.isoformat().replace("+00:00", "Z"),
+                    "source": "simulated",
+                    "work_time_s": work,
+                    "passed_quality_checks": True,
+                    "quality_reason": "",
+                }
+            )
+    return rows
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    """Rows in the interchange CSV (valid labels ``;``-separated, booleans true/false)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        out = dict(row)
+        out["valid_labels"] = ";".join(row["valid_labels"])
+        for key in ("english_first", "passed_quality_checks"):
+            out[key] = "true" if row[key] else "false"
+        writer.writerow(out)
+    write_text(path, buf.getvalue())
+
+
+def _existing_response_ids(lake: Lake) -> set[str]:
+    from affordlake.tables import read_table
+
+    table = read_table(lake, "responses", columns=["response_id"])
+    return set(table.column("response_id").to_pylist())
+
+
+def simulate_crowd(lake_root: Path | str, responses: int = 448, seed: int = 0) -> CrowdSummary:
+    """Label the lake's episodes with ``responses`` simulated answers and ingest them.
+
+    Re-running with the same seed adds nothing: rows already in the lake are skipped.
+    A lake whose ``episodes`` table is still empty gets its episodes ingested first.
+    """
+    from affordlake.ingest.responses import ingest_responses
+
+    if responses < 1:
+        raise AffordlakeError(f"--responses must be >= 1, not {responses}")
+    lake = Lake(Path(lake_root))
+    if _known_episodes(lake) is None and _episode_files(lake):
+        from affordlake.ingest.episodes import ingest_episodes
+
+        ingest_episodes(lake.root)  # ingest checks answers against the episodes table
+    labels = [lb.label_id for lb in load_labels(lake)]
+    rows = crowd_rows(load_cues(lake), labels, responses, seed, _object_dims(lake))
+    path = lake.survey_dir / "simulated" / f"crowd-seed{seed}-n{responses}.csv"
+    new = [r for r in rows if r["response_id"] not in _existing_response_ids(lake)]
+    accepted, batch_id = 0, None
+    if new:
+        write_csv(new, path)
+        report = ingest_responses(lake.root, path, fmt="csv")
+        if not report.committed and not report.already_ingested:
+            first = f" ({report.messages[0]})" if report.messages else ""
+            raise AffordlakeError(f"simulated crowd not ingested: {report.summary()}{first}")
+        accepted, batch_id = int(report.accepted), report.batch_id
+    return CrowdSummary(
+        responses=len(rows),
+        participants=len({r["participant_id"] for r in rows}),
+        accepted=accepted,
+        batch_id=batch_id,
+        path=path,
+        stats=crowd_stats(rows, labels),
+    )

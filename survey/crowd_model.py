@@ -1,0 +1,226 @@
+"""The simulated crowd's people: traits, what they perceive, what they tick.
+
+A stand-in for people (every output says ``source = simulated``); the model
+and its constants are documented in ``docs/simulated-crowd.md``. Each
+participant has perception thresholds (how far an object must move, turn or
+tilt before they notice), an acuity for light touches, a laziness (the paper:
+57% give at most one valid label) and a taste for specific or general
+canonical labels (the paper: no consensus on specificity). Each answer adds
+perceptual noise to the episode's cues.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from affordlake.survey.perception import EpisodeCues
+
+# How specific a label is (0 = most general): the canonical-label choice uses it.
+SPECIFICITY = {
+    "nothing": 0,
+    "miss": 1,
+    "touch": 0,
+    "move": 1,
+    "hit": 2,
+    "push": 2,
+    "slide": 3,
+    "rotate": 3,
+    "tip": 3,
+    "knock": 4,
+    "catch": 4,
+}
+NO_EFFECT = ("nothing", "miss")
+CONTACT_LABELS = ("hit", "push", "slide", "tip", "knock", "catch")
+
+# Freeform completions of "The robot ___ the object", most common first.
+VERBS = {
+    "nothing": ("did nothing to", "did not touch", "ignored"),
+    "miss": ("missed", "went past", "reached for"),
+    "touch": ("touched", "grazed", "brushed"),
+    "hit": ("hit", "bumped", "struck"),
+    "push": ("pushed", "shoved", "nudged"),
+    "move": ("moved", "shifted", "displaced"),
+    "slide": ("slid", "dragged", "slid across the table"),
+    "rotate": ("rotated", "turned", "spun"),
+    "tip": ("tipped", "tilted", "rocked"),
+    "knock": ("knocked over", "toppled", "knocked down"),
+    "catch": ("caught", "grabbed", "snagged"),
+}
+
+# Demographics as in the paper's Table II.
+FAMILIARITY = (("never", 0.803), ("lt10", 0.123), ("gt10", 0.074))
+SEX = (("female", 0.513), ("male", 0.478), ("undisclosed", 0.009))
+ENGLISH_FIRST = 0.951
+MEAN_ANSWERS_PER_PARTICIPANT = 448 / 319  # paper: 448 responses from 319 participants
+
+
+@dataclass(frozen=True)
+class Person:
+    """One simulated participant's fixed traits."""
+
+    index: int
+    robot_familiarity: str
+    sex: str
+    english_first: bool
+    move_m: float  # smallest centroid travel they notice
+    turn_deg: float  # smallest heading change they notice
+    tilt_deg: float  # smallest tilt they notice
+    knock_deg: float  # final tilt they call "knocked over"
+    hit_mps: float  # object speed that reads as a hit
+    near_m: float  # gripper gap that reads as "missed" (it went for it)
+    acuity: float  # chance of seeing a touch that did not visibly move the object
+    laziness: float  # chance of ticking only the canonical label
+    specificity: float  # chance of picking the most specific label as canonical
+    miss_taste: float  # chance of "miss" over "nothing" as canonical when nothing moved
+    catch_reading: float  # chance of reading a long, lifting contact as "caught"
+    noise: float  # sigma of the multiplicative noise on every cue, per answer
+
+
+def _quota(rng: np.random.Generator, n: int, shares: tuple[tuple[str, float], ...]) -> list[str]:
+    """``n`` values with exactly the given shares (largest remainder), shuffled."""
+    raw = np.array([s for _, s in shares]) / sum(s for _, s in shares) * n
+    counts = np.floor(raw).astype(int)
+    for i in np.argsort(raw - counts)[::-1][: n - counts.sum()]:
+        counts[i] += 1
+    values = [v for (v, _), c in zip(shares, counts, strict=True) for _ in range(c)]
+    rng.shuffle(values)
+    return values
+
+
+def draw_people(rng: np.random.Generator, n: int) -> list[Person]:
+    """``n`` participants with Table II demographics and individual perception."""
+    fam = _quota(rng, n, FAMILIARITY)
+    sex = _quota(rng, n, SEX)
+    eng = _quota(rng, n, (("yes", ENGLISH_FIRST), ("no", 1 - ENGLISH_FIRST)))
+
+    def lognormal(median: float, sigma: float) -> float:
+        return float(median * np.exp(rng.normal(0.0, sigma)))
+
+    people = []
+    for i in range(n):
+        people.append(
+            Person(
+                index=i,
+                robot_familiarity=fam[i],
+                sex=sex[i],
+                english_first=eng[i] == "yes",
+                move_m=lognormal(0.012, 0.4),
+                turn_deg=lognormal(15.0, 0.35),
+                tilt_deg=lognormal(12.0, 0.35),
+                knock_deg=min(85.0, lognormal(70.0, 0.1)),
+                hit_mps=lognormal(0.3, 0.4),
+                near_m=lognormal(0.06, 0.4),
+                acuity=float(rng.beta(3, 2)),
+                laziness=float(rng.beta(1.1, 1.2)),
+                specificity=float(rng.beta(2, 2)),
+                miss_taste=float(rng.beta(3, 3.5)),
+                catch_reading=float(rng.beta(1.5, 4)),
+                noise=0.25,
+            )
+        )
+    return people
+
+
+def answers_per_person(rng: np.random.Generator, cap: int) -> int:
+    """How many episodes one participant answers: 1 + geometric, mean as in the paper, <= cap."""
+    p = 1.0 / MEAN_ANSWERS_PER_PARTICIPANT
+    return int(min(cap, rng.geometric(p)))
+
+
+def is_round(dims: tuple[float, float, float] | None) -> bool:
+    return bool(dims) and max(dims) - min(dims) < 0.1 * max(dims)
+
+
+def perceive(
+    cues: EpisodeCues, person: Person, rng: np.random.Generator, round_object: bool = False
+) -> set[str]:
+    """The labels this person would call true after watching, with this answer's noise."""
+
+    def seen(value: float) -> float:
+        return value * float(np.exp(rng.normal(0.0, person.noise)))
+
+    travel, travel_end = seen(cues.travel_max_m), seen(cues.travel_final_m)
+    tilt_max, tilt_end = seen(cues.tilt_max_deg), seen(cues.tilt_final_deg)
+    yaw, turn = seen(cues.yaw_final_deg), seen(cues.turn_final_deg)
+    moved = travel > person.move_m
+    tilted = not round_object and tilt_max > person.tilt_deg
+    contact = cues.any_contact and (moved or tilted or rng.random() < person.acuity)
+    if not contact:
+        labels = {"nothing"}
+        if seen(cues.gap_min_m) < 2 * person.near_m or cues.any_contact or rng.random() < 0.5:
+            labels.add("miss")
+        return labels
+    labels = {"touch"}
+    if moved and (seen(cues.peak_speed_mps) > person.hit_mps or cues.contact_s < 0.4):
+        labels.add("hit")
+    if moved and cues.follow_s > 0.3:
+        labels.add("push")
+    if travel_end > person.move_m or travel > 2 * person.move_m:
+        labels.add("move")
+    if (
+        travel_end > 2 * person.move_m
+        and not tilted
+        and turn < 1.5 * person.turn_deg
+        and not round_object
+    ):
+        labels.add("slide")
+    if yaw > person.turn_deg and not round_object:
+        labels.add("rotate")
+    if tilted:
+        labels.add("tip")
+        if tilt_end > person.knock_deg:
+            labels.add("knock")
+    long_grip = cues.contact_s > 2.0 and (cues.lift_max_m > 0.008 or turn > person.turn_deg)
+    if long_grip and rng.random() < person.catch_reading:
+        labels.add("catch")
+    return labels
+
+
+def canonical(perceived: set[str], person: Person, rng: np.random.Generator) -> str:
+    """The single label: specific or general by the person's taste (people disagree here)."""
+    if perceived <= set(NO_EFFECT):
+        if "miss" in perceived and rng.random() < person.miss_taste:
+            return "miss"
+        return "nothing"
+    ranked = sorted(perceived - set(NO_EFFECT), key=lambda lb: (SPECIFICITY[lb], lb))
+    top = SPECIFICITY[ranked[-1]]
+    specific = [lb for lb in ranked if SPECIFICITY[lb] == top]
+    general = [lb for lb in ranked if SPECIFICITY[lb] < top]
+    if not general or rng.random() < person.specificity:
+        return specific[int(rng.integers(len(specific)))]
+    # A generalist leans to the most general words ("touched", "moved").
+    weights = np.array([0.4 ** SPECIFICITY[lb] for lb in general])
+    return general[int(rng.choice(len(general), p=weights / weights.sum()))]
+
+
+def tick(
+    perceived: set[str], chosen: str, person: Person, rng: np.random.Generator, labels: list[str]
+) -> list[str]:
+    """The valid labels ticked: lazy answers tick one label (or none) only.
+
+    A hurried participant ticks either the canonical label or the first true
+    statement in the form's order (often "touched"), then moves on.
+    """
+    if rng.random() < person.laziness:
+        if chosen == "nothing" and rng.random() < 0.3:
+            return []
+        if rng.random() < 0.5:
+            return [chosen]
+        return [next(lb for lb in labels if lb in perceived or lb == chosen)]
+    ticked = {chosen} | {lb for lb in perceived if rng.random() < 0.85}
+    if ticked & set(CONTACT_LABELS) and rng.random() < 0.92:
+        ticked.add("touch")  # tip, knock, push... imply touch
+    if ticked & {"push", "slide"} and rng.random() < 0.7:
+        ticked.add("move")
+    for lb in labels:
+        if lb not in ticked and rng.random() < 0.005:
+            ticked.add(lb)  # a slip of the mouse
+    return [lb for lb in labels if lb in ticked]
+
+
+def freeform(chosen: str, rng: np.random.Generator) -> str:
+    verbs = VERBS.get(chosen, (chosen,))
+    weights = np.array([0.6, 0.25, 0.15][: len(verbs)])
+    return verbs[int(rng.choice(len(verbs), p=weights / weights.sum()))]

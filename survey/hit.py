@@ -1,0 +1,65 @@
+"""The crowdsourcing-platform round trip: HIT input CSV and the HIT's question template.
+
+The template is a crowd-html-elements ``<crowd-form>``; the platform submits
+it as one ``Answer.taskAnswers`` column whose shape is documented in
+``docs/survey.md`` and read by ``affordlake ingest responses --format mturk``.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import importlib.resources
+import io
+from pathlib import Path
+
+from affordlake.atomic import write_text
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.survey.videos import video_catalog
+from affordlake.survey.vocabulary import Label, load_labels
+
+HIT_INPUT_COLUMNS = ("episode_id", "video_url")
+
+
+def render_template(labels: list[Label]) -> str:
+    """The question HTML, one checkbox and one radio button per label."""
+    text = importlib.resources.files("affordlake.survey").joinpath("templates/hit.html")
+    page = text.read_text("utf-8")
+    valid = "\n".join(
+        f'  <div><crowd-checkbox name="valid" value="{html.escape(lb.label_id)}">'
+        f" {html.escape(lb.sentence)}</crowd-checkbox></div>"
+        for lb in labels
+    )
+    canonical = "\n".join(
+        f'  <label><input type="radio" name="canonical" value="{html.escape(lb.label_id)}"'
+        f"{' required' if i == 0 else ''}> {html.escape(lb.sentence)}</label>"
+        for i, lb in enumerate(labels)
+    )
+    return page.replace("  <!--VALID-->", valid).replace("  <!--CANONICAL-->", canonical)
+
+
+def hit_rows(lake: Lake, video_base_url: str) -> list[dict[str, str]]:
+    """One row per episode video; URLs mirror ``LAKE/videos/<object>/<episode>.mp4``."""
+    base = video_base_url.rstrip("/")
+    return [
+        {"episode_id": eid, "video_url": f"{base}/{path.parent.name}/{path.name}"}
+        for eid, path in sorted(video_catalog(lake).items())
+    ]
+
+
+def write_hit(lake_root: Path | str, out_dir: Path | str, video_base_url: str) -> list[Path]:
+    """Write ``hit-input.csv`` and ``hit-template.html`` into ``out_dir``."""
+    lake = Lake(Path(lake_root))
+    rows = hit_rows(lake, video_base_url)
+    if not rows:
+        raise AffordlakeError(f"{lake.videos_dir}: no episode videos to put in HITs")
+    out = Path(out_dir)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=HIT_INPUT_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    csv_path, html_path = out / "hit-input.csv", out / "hit-template.html"
+    write_text(csv_path, buf.getvalue())
+    write_text(html_path, render_template(load_labels(lake)))
+    return [csv_path, html_path]

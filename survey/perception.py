@@ -1,0 +1,107 @@
+"""What a person watching an episode's video could see, computed from its log.
+
+The simulated crowd judges an episode from these features: the object's
+logged trajectory (how far it moved, turned, tilted, how fast, whether it
+fell over or rose) and the robot-object contacts (whether, how long, how
+hard), plus how close the gripper passed when it did not touch. They are the
+cues a video shows; the 7-D effect alone would hide e.g. a tip that rocked
+back upright or a near miss.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EpisodeCues:
+    episode_id: str
+    object_id: str
+    any_contact: bool
+    contact_s: float  # how long robot and object were in contact
+    max_force_n: float
+    travel_max_m: float  # largest distance of the centroid from its start
+    travel_final_m: float
+    lift_max_m: float  # highest rise of the centroid above its start
+    tilt_max_deg: float  # largest angle of the object's up axis from its start
+    tilt_final_deg: float
+    turn_final_deg: float  # angle of the start-to-end rotation
+    yaw_final_deg: float  # |heading change| about world z
+    peak_speed_mps: float  # fastest centroid speed (an abrupt knock reads as a hit)
+    gap_min_m: float  # closest the gripper came to the object's surface (approx.)
+    follow_s: float  # time the object moved while in contact (pushed or dragged along)
+
+
+def _rotations(quats_xyzw: np.ndarray):
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(quats_xyzw)
+
+
+def cues_from_log(log) -> EpisodeCues:
+    """Cues of one ``affordlake.sim_logger.reader.EpisodeLog``."""
+    meta = log.metadata
+    times = np.asarray(log.times_s, dtype=float)
+    poses = np.asarray(log.object_poses, dtype=float)
+    ee = np.asarray(log.ee_poses, dtype=float)
+    pos = poses[:, :3]
+    rot = _rotations(poses[:, 3:])
+    rel = rot * rot[0].inv()
+    up0 = rot[0].apply([0.0, 0.0, 1.0])
+    ups = rot.apply([0.0, 0.0, 1.0])
+    tilt = np.degrees(np.arccos(np.clip(ups @ up0, -1.0, 1.0)))
+    travel = np.linalg.norm(pos - pos[0], axis=1)
+    fwd = rot.apply([1.0, 0.0, 0.0])
+    heading = np.arctan2(fwd[:, 1], fwd[:, 0])
+    yaw = np.degrees(np.angle(np.exp(1j * (heading[-1] - heading[0]))))
+    dt = np.diff(times)
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / np.where(dt > 0, dt, np.inf)
+    # Gripper-to-surface gap: distance to the centroid less the object's half width.
+    try:
+        dims = json.loads(meta.get("object", "{}")).get("dimensions_m") or [0.08, 0.08, 0.1]
+    except json.JSONDecodeError:
+        dims = [0.08, 0.08, 0.1]
+    radius = 0.5 * float(max(dims[0], dims[1]))
+    gap = float(np.min(np.linalg.norm(ee[:, :3] - pos, axis=1)) - radius) if len(ee) else 1.0
+    contact_times = np.unique(np.round([c.time_s for c in log.contacts], 6))
+    if len(contact_times) > 1:
+        step = float(np.median(np.diff(contact_times)))
+        contact_s = step * len(contact_times)
+    else:
+        contact_s = 0.02 * len(contact_times)
+    forces = [c.normal_force_n for c in log.contacts]
+    # Following: pose samples in contact (within one sample) while the object moves.
+    follow = 0.0
+    if len(contact_times) and len(times) > 1:
+        in_contact = np.zeros(len(times) - 1, dtype=bool)
+        idx = np.searchsorted(times, contact_times) - 1
+        in_contact[np.clip(idx, 0, len(in_contact) - 1)] = True
+        follow = float(np.sum(dt[in_contact & (speed > 0.01)]))
+    return EpisodeCues(
+        episode_id=meta["episode_id"],
+        object_id=meta["object_id"],
+        any_contact=bool(len(contact_times)),
+        contact_s=float(contact_s),
+        max_force_n=float(max(forces, default=0.0)),
+        travel_max_m=float(travel.max()),
+        travel_final_m=float(travel[-1]),
+        lift_max_m=float(max(0.0, (pos[:, 2] - pos[0, 2]).max())),
+        tilt_max_deg=float(tilt.max()),
+        tilt_final_deg=float(tilt[-1]),
+        turn_final_deg=float(np.degrees(rel[-1].magnitude())),
+        yaw_final_deg=float(abs(yaw)),
+        peak_speed_mps=float(speed.max()) if len(speed) else 0.0,
+        gap_min_m=max(0.0, gap),
+        follow_s=follow,
+    )
+
+
+def episode_cues(path: Path) -> EpisodeCues:
+    """Read one episode MCAP and compute its cues."""
+    from affordlake.sim_logger.reader import read_episode
+
+    return cues_from_log(read_episode(Path(path)))

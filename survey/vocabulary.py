@@ -1,0 +1,32 @@
+"""The label vocabulary the survey shows: the lake's ``labels`` table, else the default.
+
+The vocabulary is data (issue 3), so the form, the HIT template and the
+simulated crowd all read it from the lake rather than from code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from affordlake.lake import Lake
+from affordlake.schemas.vocabulary import DEFAULT_LABELS, NOTHING
+
+
+@dataclass(frozen=True)
+class Label:
+    label_id: str
+    sentence: str
+
+
+def load_labels(lake: Lake) -> list[Label]:
+    """Labels in survey order; the default 11 when the lake has no ``labels`` rows yet."""
+    from affordlake.tables import read_table
+
+    table = read_table(lake, "labels")
+    if table.num_rows:
+        rows = sorted(table.to_pylist(), key=lambda r: r["label_order"])
+        return [Label(r["label_id"], r["sentence"]) for r in rows]
+    return [Label(label_id, sentence) for label_id, sentence in DEFAULT_LABELS]
+
+
+__all__ = ["NOTHING", "Label", "load_labels"]

@@ -1,0 +1,77 @@
+"""The table store: one atomic commit for several tables, crash-safe, re-runnable."""
+
+from __future__ import annotations
+
+import json
+
+import pyarrow as pa
+import pytest
+
+from affordlake import tables
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.queries.connection import connect
+from affordlake.schemas.tables import TABLES
+from affordlake.schemas.vocabulary import DEFAULT_LABELS, default_labels_table
+
+
+def _labels(n: int) -> pa.Table:
+    return default_labels_table().slice(0, n)
+
+
+def test_fresh_lake_has_every_table_as_an_empty_view(tmp_path):
+    con = connect(Lake(tmp_path))
+    for name, spec in TABLES.items():
+        assert con.execute(f"SELECT count(*) FROM {name}").fetchone() == (0,)
+        assert con.sql(f"SELECT * FROM {name}").columns == spec.columns
+
+
+def test_commit_appends_and_replaces(tmp_path):
+    lake = Lake(tmp_path)
+    tables.commit(lake, replace={"labels": _labels(3)})
+    tables.commit(lake, append={"labels": _labels(2)})
+    assert tables.read_table(lake, "labels").num_rows == 5
+    tables.commit(lake, replace={"labels": _labels(len(DEFAULT_LABELS))})
+    assert tables.table_rows(lake, "labels") == 11
+    assert connect(lake).execute("SELECT count(*) FROM labels").fetchone() == (11,)
+    info = json.loads(lake.info_path.read_text())
+    assert info["tables"]["labels"]["rows"] == 11
+
+
+def test_crash_before_publish_leaves_tables_unchanged(tmp_path, monkeypatch):
+    lake = Lake(tmp_path)
+    tables.commit(lake, replace={"labels": _labels(4)})
+    before = tables.load_manifest(lake)
+
+    def crash(*_args, **_kwargs):
+        raise OSError("disk unplugged")
+
+    monkeypatch.setattr(tables, "_publish", crash)
+    with pytest.raises(OSError):
+        tables.commit(lake, append={"labels": _labels(7), "response_labels": _empty_rl(3)})
+    monkeypatch.undo()
+    assert tables.load_manifest(lake) == before
+    assert tables.read_table(lake, "labels").num_rows == 4
+    # The next commit deletes the crashed commit's orphan part files.
+    tables.commit(lake, append={"labels": _labels(1)})
+    on_disk = sorted(p.name for p in lake.table_dir("labels").glob("*.parquet"))
+    assert len(on_disk) == 2
+    assert not list(lake.table_dir("response_labels").glob("*.parquet"))
+
+
+def _empty_rl(n: int) -> pa.Table:
+    return pa.table({"response_id": [f"r{i}" for i in range(n)], "label": ["push"] * n})
+
+
+def test_wrong_columns_are_refused_naming_them(tmp_path):
+    with pytest.raises(AffordlakeError, match="labels: missing columns sentence, label_order"):
+        tables.commit(Lake(tmp_path), append={"labels": pa.table({"label_id": ["x"]})})
+
+
+def test_atomic_files_get_ordinary_permissions(tmp_path):
+    import stat
+
+    from affordlake.atomic import _UMASK, write_text
+
+    write_text(tmp_path / "a.txt", "x")
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o666 & ~_UMASK != 0o600

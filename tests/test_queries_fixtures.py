@@ -1,0 +1,384 @@
+"""Every named query on one small hand-made lake; the expected numbers are worked out by hand.
+
+The lake (vocabulary in label_order: nothing, miss, touch, push, knock, catch;
+catch is ticked only by a response that failed the quality checks):
+
+    resp  episode  participant  valid labels          canonical  freeform        passed
+    r1    e1       p1           touch push            push       "pushed"        yes
+    r2    e1       p2           touch push knock      knock      "Knocked  over" yes
+    r3    e1       p3           touch                 touch      "touched"       yes
+    r4    e2       p1           touch knock           knock      "knocked over"  yes
+    r5    e2       p2           nothing miss          miss       "missed"        yes
+    r6    e3       p3           (none)                nothing    "  pushed  "    yes
+    r7    e3       p4           touch catch           catch      "grabbed"       NO
+    r8    -        p5           (none, in_the_wild)   -          "Pushed"        yes
+
+Responses with >= 2 valid labels that passed: r1, r2, r4, r5.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from affordlake.errors import AffordlakeError
+from affordlake.queries.runner import run_query
+from affordlake.queries.toy_lake import make_lake
+
+VOCAB = ["nothing", "miss", "touch", "push", "knock", "catch"]
+
+
+@pytest.fixture(scope="module")
+def lake(tmp_path_factory):
+    rows = [
+        dict(
+            response_id="r1",
+            episode_id="e1",
+            participant_id="p1",
+            labels=["touch", "push"],
+            canonical_label="push",
+            freeform="pushed",
+        ),
+        dict(
+            response_id="r2",
+            episode_id="e1",
+            participant_id="p2",
+            labels=["touch", "push", "knock"],
+            canonical_label="knock",
+            freeform="Knocked  over",
+        ),
+        dict(
+            response_id="r3",
+            episode_id="e1",
+            participant_id="p3",
+            labels=["touch"],
+            canonical_label="touch",
+            freeform="touched",
+        ),
+        dict(
+            response_id="r4",
+            episode_id="e2",
+            participant_id="p1",
+            labels=["touch", "knock"],
+            canonical_label="knock",
+            freeform="knocked over",
+        ),
+        dict(
+            response_id="r5",
+            episode_id="e2",
+            participant_id="p2",
+            labels=["nothing", "miss"],
+            canonical_label="miss",
+            freeform="missed",
+        ),
+        dict(
+            response_id="r6",
+            episode_id="e3",
+            participant_id="p3",
+            labels=[],
+            canonical_label="nothing",
+            freeform="  pushed  ",
+        ),
+        dict(
+            response_id="r7",
+            episode_id="e3",
+            participant_id="p4",
+            labels=["touch", "catch"],
+            canonical_label="catch",
+            freeform="grabbed",
+            passed_quality_checks=False,
+            quality_reason="attention check",
+        ),
+        dict(response_id="r8", participant_id="p5", source="in_the_wild", freeform="Pushed"),
+    ]
+    participants = [
+        dict(participant_id="p1", sex="female", robot_familiarity="never", english_first=True),
+        dict(participant_id="p2", sex="male", robot_familiarity="lt10", english_first=True),
+        dict(participant_id="p3", sex="female", robot_familiarity="never", english_first=False),
+        dict(participant_id="p4", sex="male", robot_familiarity="gt10", english_first=True),
+    ]  # p5 (in the wild) has no participants row
+    episodes = [
+        dict(episode_id="e1", object_id="025_mug", a_x0=0.1, e_dx=0.02),
+        dict(episode_id="e2", object_id="011_banana", a_x0=0.25, e_qw=0.5),
+        dict(episode_id="e3", object_id="025_mug"),
+    ]
+    return make_lake(
+        tmp_path_factory.mktemp("fixture_lake"),
+        rows,
+        labels=VOCAB,
+        episodes=episodes,
+        participants=participants,
+    )
+
+
+def _matrix(table) -> dict[tuple[str, str], object]:
+    return {(r["a"], r["b"]): r["value"] for r in table.to_pylist()}
+
+
+def test_cooccurrence_by_hand(lake):
+    m = _matrix(run_query(lake, "cooccurrence"))
+    assert len(m) == 36
+    nonzero = {k: v for k, v in m.items() if v}
+    assert nonzero == {
+        ("nothing", "nothing"): 1, ("nothing", "miss"): 1, ("miss", "nothing"): 1,
+        ("miss", "miss"): 1,
+        ("touch", "touch"): 3, ("touch", "push"): 2, ("push", "touch"): 2,
+        ("touch", "knock"): 2, ("knock", "touch"): 2,
+        ("push", "push"): 2, ("push", "knock"): 1, ("knock", "push"): 1,
+        ("knock", "knock"): 2,
+    }  # fmt: skip
+    # rows in label order: the first row is (nothing, nothing), the last (catch, catch)
+    table = run_query(lake, "cooccurrence")
+    assert table.column("a").to_pylist()[:6] == ["nothing"] * 6
+    assert table.column("b").to_pylist()[:6] == VOCAB
+
+
+def test_cooccurrence_parameters(lake):
+    # r7 (failed) adds touch+catch
+    m = _matrix(run_query(lake, "cooccurrence", {"passed_only": False}))
+    assert m[("touch", "touch")] == 4 and m[("catch", "catch")] == 1 and m[("touch", "catch")] == 1
+    # min_labels=1 adds r3 (touch alone)
+    m = _matrix(run_query(lake, "cooccurrence", {"min_labels": 1}))
+    assert m[("touch", "touch")] == 4 and m[("touch", "push")] == 2
+    # min_labels=3: only r2
+    m = _matrix(run_query(lake, "cooccurrence", {"min_labels": "3"}))
+    assert {k for k, v in m.items() if v} == {
+        (a, b) for a in ("touch", "push", "knock") for b in ("touch", "push", "knock")
+    }
+
+
+def test_cp_matrix_by_hand(lake):
+    rows = {(r["a"], r["b"]): r for r in run_query(lake, "cp_matrix").to_pylist()}
+    cp = {k: r["value"] for k, r in rows.items()}
+    assert cp[("touch", "knock")] == 1.0  # both responses with knock have touch
+    assert cp[("knock", "touch")] == pytest.approx(2 / 3)  # 2 of the 3 with touch have knock
+    assert cp[("touch", "push")] == 1.0
+    assert cp[("push", "touch")] == pytest.approx(2 / 3)
+    assert cp[("push", "knock")] == 0.5 and cp[("knock", "push")] == 0.5
+    assert cp[("nothing", "miss")] == 1.0 and cp[("miss", "nothing")] == 1.0
+    assert cp[("catch", "touch")] == 0.0
+    assert cp[("touch", "catch")] is None  # nobody (who passed) gave catch
+    assert all(cp[(x, x)] == 1.0 for x in VOCAB)  # the diagonal, catch included
+    assert (rows[("knock", "touch")]["n_ab"], rows[("knock", "touch")]["n_b"]) == (2, 3)
+
+
+def test_cp_matrix_reads_like_fig7(tmp_path):
+    """Fig. 7: X=knock, Y=touch shows 0.93, "93% of the time knock was given, touch was too"."""
+    rows = (
+        [dict(response_id=f"k{i}", labels=["knock", "touch"]) for i in range(14)]
+        + [dict(response_id="k14", labels=["knock", "push"])]
+        + [dict(response_id=f"t{i}", labels=["touch", "move"]) for i in range(20)]
+    )
+    lake = make_lake(tmp_path, rows, labels=["touch", "push", "move", "knock"])
+    cp = _matrix(run_query(lake, "cp_matrix"))
+    # knock (15) appears less than half as often as touch (34), ...
+    assert cp[("touch", "knock")] == pytest.approx(14 / 15)  # P(touch | knock) = 0.93
+    assert round(cp[("touch", "knock")], 2) == 0.93
+    assert cp[("knock", "touch")] == pytest.approx(14 / 34)  # P(knock | touch) = 0.41
+
+
+def test_hierarchy_at_two_thresholds(lake):
+    def edges(t):
+        return [
+            (r["a"], r["b"], r["relation"], round(r["cp_ab"], 3), round(r["cp_ba"], 3))
+            for r in run_query(lake, "hierarchy", {"t": t}).to_pylist()
+        ]
+
+    # t = 0.5: touch/push (1, 0.667) and touch/knock (1, 0.667) both above -> equivalent;
+    # push/knock (0.5, 0.5) is not above 0.5 -> unrelated.
+    assert edges(0.5) == [
+        ("nothing", "miss", "equivalent", 1.0, 1.0),
+        ("touch", "push", "equivalent", 1.0, 0.667),
+        ("touch", "knock", "equivalent", 1.0, 0.667),
+    ]
+    # t = 0.7: CP(push, touch) = 0.667 <= 0.7 -> push is a child of touch; same for knock.
+    assert edges(0.7) == [
+        ("nothing", "miss", "equivalent", 1.0, 1.0),
+        ("touch", "push", "parent_of", 1.0, 0.667),
+        ("touch", "knock", "parent_of", 1.0, 0.667),
+    ]
+    # t = 1: nothing is strictly above 1
+    assert edges(1.0) == []
+
+
+def test_hierarchy_all_pairs_lists_each_pair_once(lake):
+    table = run_query(lake, "hierarchy", {"t": 0.5, "all_pairs": True})
+    assert table.num_rows == 6 * 5 // 2
+    pairs = {frozenset((r["a"], r["b"])) for r in table.to_pylist()}
+    assert len(pairs) == 15
+    none = [r for r in table.to_pylist() if r["relation"] == "none"]
+    assert ("push", "knock") in {(r["a"], r["b"]) for r in none}
+
+
+def test_label_frequencies_by_hand(lake):
+    got = [
+        (r["kind"], r["label"], r["count"], round(r["share"], 4))
+        for r in run_query(lake, "label_frequencies").to_pylist()
+    ]
+    assert got == [
+        # freeform of r1..r6, r8 (7 answers), lemmatised: push x3 ("pushed", "  pushed  ",
+        # "Pushed"), knock x2 ("Knocked  over", "knocked over"), touch, miss -> other
+        ("freeform", "push", 3, round(3 / 7, 4)),
+        ("freeform", "knock", 2, round(2 / 7, 4)),
+        ("freeform", "other", 2, round(2 / 7, 4)),
+        # canonical of the 6 passed responses that have one
+        ("canonical", "nothing", 1, round(1 / 6, 4)),
+        ("canonical", "miss", 1, round(1 / 6, 4)),
+        ("canonical", "touch", 1, round(1 / 6, 4)),
+        ("canonical", "push", 1, round(1 / 6, 4)),
+        ("canonical", "knock", 2, round(2 / 6, 4)),
+        ("canonical", "catch", 0, 0.0),
+        # valid labels of r1, r2, r4, r5 (4 responses with >= 2 labels)
+        ("valid", "nothing", 1, 0.25),
+        ("valid", "miss", 1, 0.25),
+        ("valid", "touch", 3, 0.75),
+        ("valid", "push", 2, 0.5),
+        ("valid", "knock", 2, 0.5),
+        ("valid", "catch", 0, 0.0),
+    ]
+
+
+def test_label_frequencies_parameters(lake):
+    rows = run_query(lake, "label_frequencies", {"freeform_source": "in_the_wild"}).to_pylist()
+    assert [(r["label"], r["count"]) for r in rows if r["kind"] == "freeform"] == [("other", 1)]
+    rows = run_query(lake, "label_frequencies", {"min_count": 1, "min_labels": 1}).to_pylist()
+    freeform = {r["label"]: r["count"] for r in rows if r["kind"] == "freeform"}
+    assert freeform == {"push": 3, "knock": 2, "touch": 1, "miss": 1}
+    rows = run_query(lake, "label_frequencies", {"min_count": 1, "passed_only": False}).to_pylist()
+    assert ("grab", 1) in [(r["label"], r["count"]) for r in rows if r["kind"] == "freeform"]
+    valid = {r["label"]: r["count"] for r in rows if r["kind"] == "valid"}
+    assert valid["touch"] == 4  # r3 counts now
+
+
+def test_participant_stats_by_hand(lake):
+    got = [
+        (r["metric"], r["value"], r["responses"], r["responses_pct"], r["participants"],
+         r["participants_pct"])
+        for r in run_query(lake, "participant_stats").to_pylist()
+    ]  # fmt: skip
+    # 7 passed responses (r1-r6, r8) from 4 participants (p1, p2, p3, p5); p4 only failed.
+    assert got == [
+        ("total", "all", 7, 100.0, 4, 100.0),
+        ("sex", "female", 4, 57.1, 2, 50.0),
+        ("sex", "male", 2, 28.6, 1, 25.0),
+        ("sex", "unknown", 1, 14.3, 1, 25.0),
+        ("robot_familiarity", "never", 4, 57.1, 2, 50.0),
+        ("robot_familiarity", "lt10", 2, 28.6, 1, 25.0),
+        ("robot_familiarity", "unknown", 1, 14.3, 1, 25.0),
+        ("english_first", "yes", 4, 57.1, 2, 50.0),
+        ("english_first", "no", 2, 28.6, 1, 25.0),
+        ("english_first", "unknown", 1, 14.3, 1, 25.0),
+    ]
+    everyone = run_query(lake, "participant_stats", {"passed_only": False}).to_pylist()
+    assert ("robot_familiarity", "gt10", 1) in [
+        (r["metric"], r["value"], r["responses"]) for r in everyone
+    ]
+
+
+def test_episode_labels_majority_vote(lake):
+    got = [
+        (r["episode_id"], r["object_id"], r["responses"], r["labels"], r["canonical_label"],
+         r["canonical_votes"])
+        for r in run_query(lake, "episode_labels").to_pylist()
+    ]  # fmt: skip
+    assert got == [
+        # touch 3/3, push 2/3 are majorities, knock 1/3 is not; canonical tie push/knock/touch
+        # (1 each) goes to the earliest in label order: touch
+        ("e1", "025_mug", 3, ["touch", "push"], "touch", 1),
+        # every label 1/2: no strict majority; canonical tie knock/miss -> miss
+        ("e2", "011_banana", 2, [], "miss", 1),
+        # r7 failed: only r6 (no labels) counts
+        ("e3", "025_mug", 1, [], "nothing", 1),
+    ]
+    low = {
+        r["episode_id"]: r["labels"]
+        for r in run_query(lake, "episode_labels", {"majority": 0.3}).to_pylist()
+    }
+    assert low == {
+        "e1": ["touch", "push", "knock"],
+        "e2": ["nothing", "miss", "touch", "knock"],
+        "e3": [],
+    }
+    two = run_query(lake, "episode_labels", {"min_responses": 2})
+    assert two.column("episode_id").to_pylist() == ["e1", "e2"]
+
+
+def test_training_set_by_hand(lake):
+    table = run_query(lake, "training_set")
+    label_columns = [f"label_{x}" for x in VOCAB]
+    assert table.column_names == [
+        "response_id", "episode_id", "object_id", "participant_id", "source",
+        "a_x0", "a_y0", "a_z0", "a_xf", "a_yf", "a_zf",
+        "e_dx", "e_dy", "e_dz", "e_qx", "e_qy", "e_qz", "e_qw",
+        *label_columns, "n_labels", "canonical_label", "robot_familiarity", "sex", "english_first",
+    ]  # fmt: skip
+    rows = table.to_pylist()
+    # r7 failed, r8 has no episode
+    assert [r["response_id"] for r in rows] == ["r1", "r2", "r3", "r4", "r5", "r6"]
+    flags = {r["response_id"]: [r[c] for c in label_columns] for r in rows}
+    assert flags == {
+        "r1": [0, 0, 1, 1, 0, 0],
+        "r2": [0, 0, 1, 1, 1, 0],
+        "r3": [0, 0, 1, 0, 0, 0],
+        "r4": [0, 0, 1, 0, 1, 0],
+        "r5": [1, 1, 0, 0, 0, 0],
+        "r6": [0, 0, 0, 0, 0, 0],
+    }
+    by_id = {r["response_id"]: r for r in rows}
+    assert [by_id[r]["n_labels"] for r in ("r1", "r2", "r3", "r4", "r5", "r6")] == [
+        2,
+        3,
+        1,
+        2,
+        2,
+        0,
+    ]
+    assert by_id["r4"]["a_x0"] == 0.25 and by_id["r4"]["e_qw"] == 0.5
+    assert by_id["r4"]["object_id"] == "011_banana"
+    assert by_id["r1"]["e_dx"] == 0.02
+    assert (by_id["r3"]["sex"], by_id["r3"]["robot_familiarity"], by_id["r3"]["english_first"]) == (
+        "female",
+        "never",
+        False,
+    )
+    assert by_id["r2"]["canonical_label"] == "knock"
+
+
+def test_training_set_parameters(lake):
+    ids = lambda p: run_query(lake, "training_set", p).column("response_id").to_pylist()  # noqa: E731
+    assert ids({"min_labels": 2}) == ["r1", "r2", "r4", "r5"]
+    assert ids({"passed_only": False}) == ["r1", "r2", "r3", "r4", "r5", "r6", "r7"]
+    assert ids({"source": "in_the_wild"}) == []
+    assert ids({"source": "simulated", "passed_only": "false"})[-1] == "r7"
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "message"),
+    [
+        ("nosuch", {}, "unknown query 'nosuch'"),
+        ("cooccurrence", {"min_label": 2}, "query cooccurrence has no parameter 'min_label'"),
+        ("cooccurrence", {"min_labels": "two"}, "parameter min_labels='two' is not integer"),
+        ("hierarchy", {"t": "high"}, "parameter t='high' is not double"),
+        ("hierarchy", {"all_pairs": "maybe"}, "parameter all_pairs='maybe' is not boolean"),
+        ("training_set", {"source": 3}, "parameter source=3 is not varchar"),
+    ],
+)
+def test_bad_query_or_parameter_is_named(lake, name, params, message):
+    with pytest.raises(AffordlakeError, match=message.replace("(", r"\(")) as info:
+        run_query(lake, name, params)
+    assert "\n" not in str(info.value)
+
+
+def test_every_query_runs_on_a_fresh_lake(tmp_path):
+    from affordlake.queries.catalog import list_queries
+
+    lake = make_lake(tmp_path, [], labels=VOCAB)
+    for query in list_queries():
+        table = run_query(lake, query.name)
+        if query.name in ("cooccurrence", "cp_matrix"):
+            assert table.num_rows == 36
+        elif query.name == "label_frequencies":
+            assert table.num_rows == 12  # canonical and valid, 0 each
+        elif query.name == "participant_stats":
+            assert table.num_rows == 0
+        else:
+            assert table.num_rows == 0, query.name

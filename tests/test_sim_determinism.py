@@ -1,0 +1,72 @@
+"""Same seed, same episodes, bit for bit: in any worker count and any order."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+
+from affordlake.lake import Lake
+from affordlake.sim_logger.batch import simulate
+from affordlake.sim_logger.reader import read_metadata
+
+
+def _sha(path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_same_seed_same_bytes_across_worker_counts(sim_lake, tmp_path):
+    # sim_lake was built with 2 workers and all 9 objects; redo two of its
+    # episodes alone, in one process, in the opposite order.
+    mine = tmp_path / "lake"
+    for index in (1, 0):
+        simulate(
+            mine,
+            objects=["019_pitcher_base"],
+            episodes_per_object=index + 1,
+            workers=1,
+            progress=False,
+        )
+    a, b = Lake(sim_lake), Lake(mine)
+    for index in (0, 1):
+        eid = f"019_pitcher_base-s0-{index:04d}"
+        assert _sha(a.episode_mcap("019_pitcher_base", eid)) == _sha(
+            b.episode_mcap("019_pitcher_base", eid)
+        )
+        assert _sha(a.episode_video("019_pitcher_base", eid)) == _sha(
+            b.episode_video("019_pitcher_base", eid)
+        )
+
+
+def test_effects_independent_of_order(sim_episode):
+    # One client, episodes in two different orders, with other objects in between.
+    first = {i: sim_episode("025_mug", index=i).effect for i in (0, 1, 2)}
+    sim_episode("053_mini_soccer_ball", index=5)
+    second = {i: sim_episode("025_mug", index=i).effect for i in (2, 0, 1)}
+    for i in first:
+        assert np.array_equal(first[i], second[i])
+
+
+def test_seed_changes_episodes(sim_lake, tmp_path):
+    other = tmp_path / "lake"
+    simulate(
+        other, objects=["004_sugar_box"], episodes_per_object=1, seed=1, video=False, progress=False
+    )
+    m0 = read_metadata(Lake(sim_lake).episode_mcap("004_sugar_box", "004_sugar_box-s0-0000"))
+    m1 = read_metadata(Lake(other).episode_mcap("004_sugar_box", "004_sugar_box-s1-0000"))
+    assert m1["seed"] == "1" and m1["episode_id"] == "004_sugar_box-s1-0000"
+    assert json.loads(m0["action"]) != json.loads(m1["action"])
+    assert m1["video"] == ""
+
+
+def test_no_wall_clock_in_file(sim_lake):
+    from mcap.reader import make_reader
+
+    path = Lake(sim_lake).episode_mcap("055_baseball", "055_baseball-s0-0000")
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        stats = reader.get_summary().statistics
+        assert stats.message_start_time == 0 and stats.message_end_time == 5_000_000_000
+        for _, _, msg in reader.iter_messages():
+            assert msg.log_time == msg.publish_time <= 5_000_000_000

@@ -1,0 +1,119 @@
+"""The simulated crowd: paper targets, determinism by seed, and what lands in the lake."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from affordlake.ingest.episodes import ingest_episodes
+from affordlake.lake import Lake
+from affordlake.queries.connection import connect
+from affordlake.schemas.vocabulary import DEFAULT_LABELS
+from affordlake.survey.crowd import crowd_rows, load_cues, simulate_crowd
+from affordlake.survey.crowd_stats import TARGETS, crowd_stats, format_stats
+
+LABELS = [label for label, _ in DEFAULT_LABELS]
+
+
+@pytest.fixture(scope="module")
+def crowd_lake(sim_lake, tmp_path_factory):
+    root = tmp_path_factory.mktemp("crowd") / "lake"
+    shutil.copytree(sim_lake, root)
+    ingest_episodes(root)
+    return root, simulate_crowd(root, responses=448, seed=0)
+
+
+def test_crowd_matches_the_papers_numbers(crowd_lake):
+    _, summary = crowd_lake
+    print("\n" + format_stats(summary.stats))
+    assert summary.responses == 448 and summary.accepted == 448
+    assert summary.stats.problems() == []
+    share = summary.stats.values["share_le1_valid"]
+    assert abs(share - 0.57) <= TARGETS["share_le1_valid"][1]
+
+
+def test_the_lake_holds_the_crowds_answers_as_simulated(crowd_lake):
+    root, summary = crowd_lake
+    con = connect(root)
+    assert con.execute("SELECT DISTINCT source FROM responses").fetchall() == [("simulated",)]
+    n, le1, most = con.execute(
+        "WITH k AS (SELECT r.response_id, r.participant_id, count(l.label) AS n"
+        "  FROM responses r LEFT JOIN response_labels l USING (response_id) GROUP BY ALL)"
+        " SELECT count(*), avg((n <= 1)::int), (SELECT max(c) FROM"
+        "  (SELECT count(*) AS c FROM responses GROUP BY participant_id))"
+        " FROM k"
+    ).fetchone()
+    assert n == 448 and le1 == pytest.approx(summary.stats.values["share_le1_valid"])
+    assert most <= 10
+    assert con.execute("SELECT count(DISTINCT episode_id) FROM responses").fetchone()[0] == 18
+    # Fewest-first assignment spreads the answers evenly: 448 / 18 = 24.9 each.
+    lo, hi = con.execute(
+        "SELECT min(c), max(c) FROM (SELECT count(*) c FROM responses GROUP BY episode_id)"
+    ).fetchone()
+    assert hi - lo <= 1
+    # Same seed again: nothing new, nothing twice.
+    again = simulate_crowd(root, responses=448, seed=0)
+    assert again.accepted == 0
+    assert connect(root).execute("SELECT count(*) FROM responses").fetchone() == (448,)
+
+
+def test_same_seed_same_answers_other_seed_other_answers(crowd_lake):
+    root, _ = crowd_lake
+    cues = load_cues(Lake(root))
+    a = crowd_rows(cues, LABELS, 300, seed=7)
+    assert a == crowd_rows(cues, LABELS, 300, seed=7)
+    b = crowd_rows(cues, LABELS, 300, seed=8)
+    assert [r["canonical_label"] for r in a] != [r["canonical_label"] for r in b]
+
+
+def test_crowd_perceives_trajectories_not_just_the_effect(crowd_lake):
+    """Episodes without contact are 'nothing'/'miss' for everyone; tipping ones are never."""
+    root, _ = crowd_lake
+    cues = {c.episode_id: c for c in load_cues(Lake(root))}
+    rows = crowd_rows(list(cues.values()), LABELS, 448, seed=0)
+    untouched = []
+    for row in rows:
+        cue = cues[row["episode_id"]]
+        if not cue.any_contact:
+            assert row["canonical_label"] in ("nothing", "miss")
+            untouched.append(set(row["valid_labels"]) <= {"nothing", "miss"})
+        if cue.tilt_final_deg > 80 and cue.object_id not in (
+            "055_baseball",
+            "053_mini_soccer_ball",
+        ):
+            assert row["canonical_label"] not in ("nothing", "miss")
+    # Only a slip of the mouse (0.5% per label) ticks anything else there.
+    assert untouched and sum(untouched) / len(untouched) > 0.95
+
+
+def test_stats_flag_a_lazy_crowd():
+    rows = [
+        {
+            "participant_id": f"p{i}",
+            "valid_labels": ["touch"],
+            "canonical_label": "touch",
+            "robot_familiarity": "never",
+            "sex": "female",
+            "english_first": True,
+        }
+        for i in range(100)
+    ]
+    problems = crowd_stats(rows, LABELS).problems()
+    assert any(p.startswith("share_le1_valid") for p in problems)
+    assert any("most common canonical" in p for p in problems)
+
+
+def test_agreement_on_the_crowd(crowd_lake, tmp_path, capsys):
+    import json
+
+    from affordlake.cli import main
+
+    root, _ = crowd_lake
+    out = tmp_path / "labels.csv"
+    assert main(["survey", "agreement", "--lake", str(root), "--json", "--out", str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["episodes"] == 18 and report["responses"] == 448
+    assert 0 < report["alpha_canonical"] < 1  # people disagree, but not at random
+    assert all(ep["dawid_skene"] for ep in report["per_episode"])  # ~25 answers each
+    assert len(out.read_text().splitlines()) == 19
