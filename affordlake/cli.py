@@ -18,9 +18,9 @@ from affordlake.errors import AffordlakeError
 # Order is the order of --help: the pipeline's order.
 COMMAND_MODULES = (
     "affordlake.sim_logger.commands",  # simulate
-    "affordlake.ingest.commands",  # ingest, labels, sql
+    "affordlake.ingest.commands",  # ingest, labels
     "affordlake.survey.commands",  # survey
-    "affordlake.queries.commands",  # query, plot
+    "affordlake.queries.commands",  # query, plot, sql
     "affordlake.demo",  # demo
 )
 

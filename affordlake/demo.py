@@ -37,11 +37,6 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from affordlake.ingest.episodes import ingest_episodes
-    from affordlake.queries.catalog import list_queries
-    from affordlake.queries.connection import connect
-    from affordlake.queries.output import format_text
-    from affordlake.queries.plots import write_plots
-    from affordlake.queries.runner import run_query
     from affordlake.sim_logger.batch import simulate
     from affordlake.survey.agreement import agreement_report, format_report
     from affordlake.survey.crowd import simulate_crowd
@@ -49,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     console = Console()
     lake = Path(args.lake)
+    reports = lake / "reports"
 
     console.rule("1. simulate episodes (PyBullet, MCAP + MP4)")
     batch = simulate(
@@ -59,35 +55,65 @@ def run(args: argparse.Namespace) -> int:
         f" {len(batch.failed)} failed"
     )
     for episode_id, reason in batch.failed:
-        console.print(f"  failed {episode_id}: {reason}")
+        console.print(f"  failed {episode_id}: {reason}", markup=False)
 
     console.rule("2. ingest episodes into Parquet")
-    console.print(ingest_episodes(lake).summary())
+    print(ingest_episodes(lake).summary())
 
     console.rule("3. labels from a simulated crowd (a stand-in for people)")
     crowd = simulate_crowd(lake, responses=args.responses, seed=args.seed)
-    console.print(f"{crowd.accepted} new responses ingested from {crowd.path}")
-    console.print(format_stats(crowd.stats), highlight=False, markup=False)
+    print(f"{crowd.accepted} new responses ingested from {crowd.path}")
+    print(format_stats(crowd.stats))
 
     console.rule("4. label analysis in SQL (queries/*.sql)")
-    con = connect(lake)
-    for query in list_queries():
-        table = run_query(lake, query.name, con=con)
-        console.print(f"[bold]{query.name}[/bold] ({table.num_rows} rows): {query.summary}")
-        console.print(format_text(table.slice(0, SUMMARY_ROWS)), highlight=False, markup=False)
-        if table.num_rows > SUMMARY_ROWS:
-            console.print(f"  ... {table.num_rows - SUMMARY_ROWS} more rows")
+    _print_queries(lake, reports)
 
     console.rule("5. agreement between answers")
-    console.print(format_report(agreement_report(lake)), highlight=False, markup=False)
-
-    console.rule("6. figures")
-    plots = write_plots(lake, "all", lake / "plots")
-    console.print(f"{len(plots)} files in {lake / 'plots'}")
+    print(format_report(agreement_report(lake, out=reports / "agreement.csv"), per_episode=False))
+    print(f"per-episode majority vote and Dawid-Skene: {reports / 'agreement.csv'}")
 
     first = sorted(lake.glob("episodes/*/*.mcap"))[0]
     console.rule("where things are")
-    console.print(f"lake:      {lake}/ (tables/, episodes/, videos/, meta/info.json)")
-    console.print(f"open one episode in Rerun:  .venv/bin/rerun {first}")
-    console.print(f'ad-hoc SQL:  .venv/bin/affordlake sql --lake {lake} "SELECT * FROM episodes"')
+    print(f"lake:     {lake}/  (tables/, episodes/, videos/, meta/info.json)")
+    print(f"reports:  {reports}/  (every query as CSV, Figs. 5-8 as PNG and SVG)")
+    print(f"an episode in Rerun:  .venv/bin/rerun {first}")
+    print(f'ad-hoc SQL:           .venv/bin/affordlake sql --lake {lake} "SELECT * FROM episodes"')
     return 1 if batch.failed else 0
+
+
+def _print_queries(lake: Path, reports: Path) -> None:
+    """Every query's result written to ``reports/``; a readable excerpt of each printed."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    from affordlake.queries.catalog import list_queries
+    from affordlake.queries.connection import connect
+    from affordlake.queries.output import format_text, to_wide
+    from affordlake.queries.report import write_report
+    from affordlake.queries.runner import run_query
+
+    write_report(lake, reports)
+    con = connect(lake)
+    for query in list_queries():
+        table = run_query(lake, query.name, con=con)
+        print(f"\n== {query.name}: {query.summary} ({table.num_rows} rows)")
+        if query.matrix_value:
+            table = to_wide(table.select(["a", "b", query.matrix_value]), query.matrix_value)
+        elif query.name == "hierarchy":
+            table = table.filter(pc.field("relation") != "none")
+        elif query.name == "label_frequencies":
+            # canonical and valid counts side by side, one row per label (Fig. 5b, 5c)
+            given = table.filter(pc.field("kind") != "freeform")
+            given = pa.table({"a": given["label"], "b": given["kind"], "count": given["count"]})
+            table = to_wide(given, "count")
+            table = table.rename_columns(["label", *table.column_names[1:]])
+        elif table.num_rows > SUMMARY_ROWS:
+            print(f"(first {SUMMARY_ROWS}; all in {reports / query.name}.csv)")
+            table = table.slice(0, SUMMARY_ROWS)
+        if query.name == "training_set":
+            table = table.select(table.column_names[:8])
+        rounded = {
+            name: pc.round(col, 2) if pa.types.is_floating(col.type) else col
+            for name, col in zip(table.column_names, table.columns, strict=True)
+        }
+        print(format_text(pa.table(rounded)))

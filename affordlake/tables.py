@@ -85,9 +85,15 @@ def conform(table: str, data: pa.Table) -> pa.Table:
 
 
 @contextlib.contextmanager
-def _locked(lake: Lake) -> Iterator[None]:
+def lake_lock(lake: Lake, name: str = "tables") -> Iterator[None]:
+    """An exclusive lock on one activity of a lake, across processes (``meta/.NAME.lock``).
+
+    ``commit`` takes the ``tables`` lock for its own write; an ingest takes the
+    ``ingest`` lock around its read-judge-commit, so two ingests cannot both
+    accept the same response.
+    """
     lake.meta_dir.mkdir(parents=True, exist_ok=True)
-    with open(lake.meta_dir / ".lock", "w") as lock:
+    with open(lake.meta_dir / f".{name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
             yield
@@ -126,7 +132,7 @@ def commit(
     replace = dict(replace or {})
     for name in (*append, *replace):
         table_schema(name)
-    with _locked(lake):
+    with lake_lock(lake):
         manifest = load_manifest(lake)
         number = manifest["commit"] + 1
         tables = {k: dict(v) for k, v in manifest["tables"].items()}

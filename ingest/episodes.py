@@ -26,11 +26,11 @@ import pyarrow.compute as pc
 from affordlake import tables
 from affordlake.atomic import is_temporary, write_text
 from affordlake.ingest.episode_rows import episode_row
-from affordlake.ingest.locking import ingest_lock
 from affordlake.ingest.mcap_scan import ScanError, episode_metadata
 from affordlake.lake import Lake
 from affordlake.schemas.tables import EPISODES, INGEST_ERRORS, OBJECTS
 from affordlake.schemas.vocabulary import default_labels_table
+from affordlake.tables import lake_lock
 
 CACHE_NAME = "episode-scan.json"
 
@@ -120,7 +120,7 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
     lake = Lake(Path(lake_root))
     report = EpisodeIngestReport()
     now = datetime.now(UTC)
-    with ingest_lock(lake):
+    with lake_lock(lake, "ingest"):
         existing = tables.read_table(lake, "episodes")
         by_path = {
             r["mcap_path"]: r

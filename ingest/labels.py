@@ -7,8 +7,8 @@ from pathlib import Path
 from affordlake import tables
 from affordlake.errors import AffordlakeError
 from affordlake.ingest.label_derive import Derived, derive
-from affordlake.ingest.locking import ingest_lock
 from affordlake.lake import Lake
+from affordlake.tables import lake_lock
 
 
 def frequency_table(result: Derived) -> str:
@@ -31,7 +31,7 @@ def derive_labels(
     force: bool = False,
 ) -> int:
     lake = Lake(Path(lake_root))
-    with ingest_lock(lake):
+    with lake_lock(lake, "ingest"):
         responses = tables.read_table(lake, "responses", ["source", "freeform", "canonical_label"])
         rows = responses.to_pylist()
         if source:

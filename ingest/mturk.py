@@ -52,11 +52,29 @@ def parse_mturk_time(text: str) -> str | None:
     return aware.astimezone(UTC).isoformat()
 
 
+def _is_on(value: object) -> bool:
+    """crowd-form's ways of saying "ticked": ``true``, ``"true"``/``"on"``, ``{"on": true}``.
+
+    A ``crowd-checkbox`` submits ``{"on": true}``, a hidden input the string
+    ``"true"``; the contract's bare boolean is taken too.
+    """
+    if isinstance(value, dict):
+        return _is_on(value.get("on"))
+    if isinstance(value, str):
+        return value.strip().lower() in ("true", "on")
+    return value is True
+
+
 def _one_true(group: object, name: str) -> str | None:
-    """The single ticked key of a radio group; ``a|b`` when several (the validator refuses it)."""
+    """The single ticked key of a radio group; ``a|b`` when several (the validator refuses it).
+
+    A plain ``<input type="radio">`` submits its value as a string: taken as is.
+    """
+    if isinstance(group, str):
+        return group.strip() or None
     if not isinstance(group, dict):
         raise ValueError(f"{name}: expected an object of booleans")
-    ticked = [k for k, v in group.items() if v is True]
+    ticked = [k for k, v in group.items() if _is_on(v)]
     return "|".join(ticked) if ticked else None
 
 
@@ -109,7 +127,7 @@ def read_mturk(
             valid = answer.get("valid", {})
             if not isinstance(valid, dict):
                 raise ValueError("valid: expected an object of booleans")
-            labels = [k for k, v in valid.items() if v is True]
+            labels = [k for k, v in valid.items() if _is_on(v)]
             familiarity = _one_true(answer.get("robot_familiarity", {}), "robot_familiarity")
             sex = _one_true(answer.get("sex", {}), "sex")
             english = _one_true(answer.get("english_first", {}), "english_first")
@@ -117,7 +135,7 @@ def read_mturk(
             early.append(_early(line, ANSWER, str(exc), raw))
             continue
         quality = []
-        if answer.get("video_ended") is not True:
+        if not _is_on(answer.get("video_ended")):
             quality.append("video not watched to the end")
         if canonical and canonical != "nothing" and canonical not in labels:
             quality.append("canonical label not among the valid labels")

@@ -24,12 +24,12 @@ from affordlake.errors import AffordlakeError
 from affordlake.ingest.csv_reader import read_interchange_csv
 from affordlake.ingest.interchange import SOURCES, RawBatch
 from affordlake.ingest.jsonl_reader import read_interchange_jsonl
-from affordlake.ingest.locking import ingest_lock
 from affordlake.ingest.mturk import read_mturk
 from affordlake.ingest.pseudonym import lake_key, pseudonym
 from affordlake.ingest.validate import judge
 from affordlake.lake import Lake
 from affordlake.schemas.vocabulary import default_labels_table
+from affordlake.tables import lake_lock
 
 FORMATS = ("csv", "jsonl", "mturk")
 SHOWN_MESSAGES = 20
@@ -108,7 +108,7 @@ def ingest_responses(
         raise AffordlakeError(f"{path}: cannot read ({exc.strerror})") from exc
     batch_id = batch_id_of(content, fmt, source)
     report = IngestReport(source_file=path.name, format=fmt, batch_id=batch_id)
-    with ingest_lock(lake):
+    with lake_lock(lake, "ingest"):
         batches = tables.read_table(lake, "ingest_batches")
         previous = batches.filter(pc.equal(batches["batch_id"], batch_id)).to_pylist()
         if previous and previous[-1]["status"] == "committed":

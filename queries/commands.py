@@ -94,17 +94,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.set_defaults(func=run_plot_command)
 
-    if "sql" not in subparsers.choices:
-        p = subparsers.add_parser(
-            "sql",
-            help="ad-hoc DuckDB SQL on the lake's tables (one view per table)",
-            description="Run SQL on an in-memory DuckDB with one view per lake table "
-            "(episodes, responses, response_labels, labels, participants, objects, ...).",
-        )
-        p.add_argument("query", help='the SQL, e.g. "SELECT count(*) FROM episodes"')
-        p.add_argument("--lake", help="lake folder")
-        _output_options(p)
-        p.set_defaults(func=run_sql_command)
+    p = subparsers.add_parser(
+        "sql",
+        help="ad-hoc DuckDB SQL on the lake's tables (one view per table)",
+        description="Run SQL on an in-memory DuckDB with one view per lake table "
+        "(episodes, responses, response_labels, labels, participants, objects, ...).",
+    )
+    p.add_argument("query", help='the SQL, e.g. "SELECT count(*) FROM episodes"')
+    p.add_argument("--lake", help="lake folder")
+    _output_options(p)
+    p.set_defaults(func=run_sql_command)
 
 
 def _print_list() -> None:

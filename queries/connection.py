@@ -19,8 +19,10 @@ from affordlake.tables import table_files
 LABEL_TYPE = "valid_label"
 
 
-def freeform_label(text: str) -> str | None:
+def freeform_label(text: str | None) -> str | None:
     """The lemmatised label of one freeform answer (the lake engineer's normaliser)."""
+    if text is None:
+        return None
     from affordlake.ingest.label_derive import normalise  # lemminflect: loads on first use
 
     found = normalise(text)
@@ -55,6 +57,10 @@ def connect(lake: Lake | Path | str, threads: int | None = None) -> duckdb.DuckD
         " GROUP BY label_id ORDER BY min(label_order), label_id)"
     )
     con.create_function(
-        "freeform_label", freeform_label, [duckdb.sqltype("VARCHAR")], duckdb.sqltype("VARCHAR")
+        "freeform_label",
+        freeform_label,
+        [duckdb.sqltype("VARCHAR")],
+        duckdb.sqltype("VARCHAR"),
+        null_handling="special",
     )
     return con

@@ -35,8 +35,11 @@ masks AS (
 mask_counts AS (
     SELECT m.mask, count(*) AS responses
     FROM masks AS m
-    SEMI JOIN responses AS r
-        ON r.response_id = m.response_id AND (r.passed_quality_checks OR NOT $passed_only)
+    -- drop the responses marked failed: a small build side, unlike a semi join
+    -- with the (many) passed ones; response_labels rows belong to responses
+    -- (ingest commits both together)
+    ANTI JOIN responses AS r
+        ON r.response_id = m.response_id AND NOT r.passed_quality_checks AND $passed_only
     GROUP BY m.mask
 )
 SELECT

@@ -17,7 +17,8 @@ EQUIV = " ≡ "
 
 
 def hierarchy_graph(labels: Iterable[str], edges: Iterable[Mapping[str, object]]) -> nx.DiGraph:
-    """A DAG whose nodes have ``members`` (labels, in the given order) and ``level`` (0 = top)."""
+    """A DAG whose nodes have ``members`` (labels, in the given order), ``order`` (the
+    first member's position) and ``level`` (0 = top)."""
     labels = list(labels)
     order = {label: i for i, label in enumerate(labels)}
     edges = list(edges)
@@ -45,7 +46,9 @@ def hierarchy_graph(labels: Iterable[str], edges: Iterable[Mapping[str, object]]
             key=lambda x: order.get(x, len(order)),
         )
         names[node] = EQUIV.join(members)
-        graph.add_node(names[node], members=members)
+        graph.add_node(
+            names[node], members=members, order=min(order.get(m, len(order)) for m in members)
+        )
     reduced = nx.transitive_reduction(dag)
     graph.add_edges_from((names[u], names[v]) for u, v in reduced.edges())
     for node in reversed(list(nx.topological_sort(graph))):  # parents before children
@@ -56,14 +59,33 @@ def hierarchy_graph(labels: Iterable[str], edges: Iterable[Mapping[str, object]]
     return graph
 
 
-def layered_positions(graph: nx.DiGraph) -> dict[str, tuple[float, float]]:
-    """Parents above children: y = -level, nodes of a level spread evenly on x."""
+def _mean_x(parents: Iterable[str], positions: Mapping[str, tuple[float, float]]) -> float:
+    xs = [positions[p][0] for p in parents if p in positions]
+    return sum(xs) / len(xs) if xs else 0.0
+
+
+def layered_positions(
+    graph: nx.DiGraph, char_width: float = 0.12
+) -> dict[str, tuple[float, float]]:
+    """Parents above children (y = -level); each level left to right, spaced by label width.
+
+    A node is placed under its parents where it can (ordered by the mean x of
+    its parents), which keeps arrows short and mostly uncrossed.
+    """
     levels: dict[int, list[str]] = {}
-    for node, data in graph.nodes(data=True):
+    for node, data in sorted(graph.nodes(data=True), key=lambda item: item[1]["order"]):
         levels.setdefault(data["level"], []).append(node)
-    positions = {}
-    for level, nodes in levels.items():
-        nodes.sort(key=lambda n: graph.nodes[n]["members"][0] if graph.nodes[n]["members"] else n)
+    positions: dict[str, tuple[float, float]] = {}
+    for level in sorted(levels):
+        nodes = sorted(
+            levels[level], key=lambda node: _mean_x(graph.successors(node), positions)
+        )  # stable: ties keep the label order
+        xs, x = [], 0.0
         for i, node in enumerate(nodes):
-            positions[node] = (i - (len(nodes) - 1) / 2, -float(level))
+            if i:
+                x += char_width * (len(nodes[i - 1]) + len(node)) / 2 + 0.5
+            xs.append(x)
+        shift = xs[-1] / 2 if xs else 0.0
+        for node, x in zip(nodes, xs, strict=True):
+            positions[node] = (x - shift, -float(level))
     return positions

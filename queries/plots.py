@@ -79,9 +79,14 @@ def frequencies_figure(table: pa.Table) -> Figure:
         ("canonical", "(b) canonical labels"),
         ("valid", "(c) valid labels (responses with >= min_labels labels)"),
     ]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    for ax, (kind, title) in zip(axes, panels, strict=True):
-        data = [(r["label"], r["count"]) for r in rows if r["kind"] == kind]
+    per_panel = [
+        [(r["label"], r["count"]) for r in rows if r["kind"] == kind] for kind, _ in panels
+    ]
+    widths = [max(len(data), 4) for data in per_panel]  # a bar gets the same width everywhere
+    fig, axes = plt.subplots(
+        1, 3, figsize=(max(12.0, 0.42 * sum(widths) + 3), 4.5), width_ratios=widths
+    )
+    for ax, (_, title), data in zip(axes, panels, per_panel, strict=True):
         names = [d[0] for d in data]
         counts = [d[1] for d in data]
         bars = ax.bar(range(len(data)), counts, color="#4c72b0")
@@ -101,15 +106,18 @@ def hierarchy_figure(labels: Sequence[str], edges_by_t: dict[float, list[dict]])
     for ax, (t, edges) in zip(axes[0], edges_by_t.items(), strict=True):
         graph = hierarchy_graph(labels, edges)
         pos = layered_positions(graph)
-        nx.draw_networkx_nodes(graph, pos, ax=ax, node_color="#dde8f5", edgecolors="#4c72b0",
-                               node_size=[900 + 500 * len(n) for n in graph.nodes])  # fmt: skip
-        nx.draw_networkx_labels(graph, pos, ax=ax, font_size=9)
-        nx.draw_networkx_edges(graph, pos, ax=ax, arrows=True, arrowstyle="-|>", arrowsize=16,
-                               node_size=[900 + 500 * len(n) for n in graph.nodes],
-                               connectionstyle="arc3,rad=0.05")  # fmt: skip
+        box = dict(boxstyle="round,pad=0.4", fc="#dde8f5", ec="#4c72b0")
+        nx.draw_networkx_edges(graph, pos, ax=ax, arrows=True, arrowstyle="-|>", arrowsize=14,
+                               node_size=0, min_source_margin=12, min_target_margin=14,
+                               edge_color="#333333")  # fmt: skip
+        nx.draw_networkx_labels(graph, pos, ax=ax, font_size=9, bbox=box)
+        if pos:
+            xs = [x for x, _ in pos.values()]
+            ys = [y for _, y in pos.values()]
+            ax.set_xlim(min(xs) - 1.5, max(xs) + 1.5)
+            ax.set_ylim(min(ys) - 0.6, max(ys) + 0.6)
         ax.set_title(f"t = {t:g}: arrows point from child to parent; ≡ merges equivalent labels",
                      fontsize=10)  # fmt: skip
-        ax.margins(0.2)
         ax.axis("off")
     fig.suptitle("Label hierarchy from CP thresholds (Fig. 8)")
     fig.tight_layout()

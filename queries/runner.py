@@ -19,8 +19,10 @@ from affordlake.queries.connection import connect
 
 def duckdb_error(exc: duckdb.Error, what: str) -> AffordlakeError:
     """A DuckDB error as a one-line AffordlakeError."""
-    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    return AffordlakeError(f"{what}: {first}")
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if len(text) > 400:
+        text = text[:400] + " ..."
+    return AffordlakeError(f"{what}: {text}")
 
 
 def run_sql(

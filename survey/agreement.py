@@ -166,7 +166,8 @@ def _fmt(value: float | None) -> str:
     return "   n/a" if value is None else f"{value:6.3f}"
 
 
-def format_report(report: AgreementReport) -> str:
+def format_report(report: AgreementReport, per_episode: bool = True) -> str:
+    """The agreement summary; ``per_episode`` adds one line per episode."""
     lines = [
         f"{report.responses} responses{f' (source {report.source})' if report.source else ''};"
         f" {report.episodes} episodes with >= {MIN_FOR_ALPHA} answers",
@@ -175,10 +176,11 @@ def format_report(report: AgreementReport) -> str:
         "Krippendorff's alpha (nominal), per valid label (ticked or not):",
     ]
     lines += [f"  {lb:<8} {_fmt(a)}" for lb, a in report.alpha_valid.items()]
-    lines.append(
-        f"  {'episode':<34} {'n':>3} {'majority':<9} {'share':>5} {'dawid-skene':<11} {'p':>5}"
-    )
-    for ep in report.per_episode:
+    if per_episode:
+        lines.append(
+            f"  {'episode':<34} {'n':>3} {'majority':<9} {'share':>5} {'dawid-skene':<11} {'p':>5}"
+        )
+    for ep in report.per_episode if per_episode else ():
         ds = ep.dawid_skene or "-"
         p = f"{ep.dawid_skene_p:5.2f}" if ep.dawid_skene_p is not None else "    -"
         tie = "*" if ep.tie else " "
@@ -190,6 +192,6 @@ def format_report(report: AgreementReport) -> str:
         lines.insert(
             1, "NOTE: includes simulated answers (a stand-in for people, source=simulated)"
         )
-    if any(ep.tie for ep in report.per_episode):
+    if per_episode and any(ep.tie for ep in report.per_episode):
         lines.append("  * tie: the first label in survey order is shown")
     return "\n".join(lines)

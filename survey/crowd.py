@@ -20,6 +20,7 @@ import numpy as np
 
 from affordlake.atomic import is_temporary, write_text
 from affordlake.errors import AffordlakeError
+from affordlake.ingest.interchange import FIELDS
 from affordlake.lake import Lake
 from affordlake.survey.assign import next_episode
 from affordlake.survey.crowd_model import (
@@ -35,22 +36,6 @@ from affordlake.survey.crowd_stats import CrowdStats, crowd_stats
 from affordlake.survey.perception import EpisodeCues, episode_cues
 from affordlake.survey.vocabulary import load_labels
 
-CSV_FIELDS = (
-    "response_id",
-    "episode_id",
-    "participant_id",
-    "valid_labels",
-    "canonical_label",
-    "freeform",
-    "robot_familiarity",
-    "sex",
-    "english_first",
-    "submitted_at",
-    "source",
-    "work_time_s",
-    "passed_quality_checks",
-    "quality_reason",
-)
 MAX_PER_PARTICIPANT = 10
 START = datetime(2025, 10, 9, 7, 30, tzinfo=UTC)  # a fixed clock: deterministic output
 
@@ -162,7 +147,7 @@ def crowd_rows(
 def write_csv(rows: list[dict], path: Path) -> None:
     """Rows in the interchange CSV (valid labels ``;``-separated, booleans true/false)."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
     writer.writeheader()
     for row in rows:
         out = dict(row)

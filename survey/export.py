@@ -14,25 +14,10 @@ from pathlib import Path
 
 from affordlake.atomic import atomic_open
 from affordlake.errors import AffordlakeError
+from affordlake.ingest.interchange import FIELDS
 from affordlake.lake import Lake
 from affordlake.survey.app import answers_path
 from affordlake.survey.store import AnswerStore
-
-INTERCHANGE_FIELDS = (
-    "response_id",
-    "episode_id",
-    "participant_id",
-    "valid_labels",
-    "canonical_label",
-    "freeform",
-    "robot_familiarity",
-    "sex",
-    "english_first",
-    "submitted_at",
-    "work_time_s",
-    "passed_quality_checks",
-    "quality_reason",
-)
 
 
 @dataclass(frozen=True)
@@ -47,7 +32,7 @@ def write_jsonl(rows: list[dict], path: Path, source: str = "web") -> None:
     """Rows in the ingest's ``jsonl`` interchange format (one JSON object a line)."""
     with atomic_open(path, "w") as f:
         for row in rows:
-            out = {k: row.get(k) for k in INTERCHANGE_FIELDS}
+            out = {k: row.get(k) for k in FIELDS}
             out["source"] = source
             f.write(json.dumps(out, ensure_ascii=False) + "\n")
 

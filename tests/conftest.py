@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -25,7 +26,10 @@ def sim_lake(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """9 objects x 2 episodes, seed 0, TinyRenderer, with video (about 30 s on 2 cores)."""
     from affordlake.sim_logger.batch import simulate
 
-    shared = tmp_path_factory.getbasetemp().parent
+    # Under xdist each worker's basetemp is <run>/popen-gwN: share <run>. Without
+    # xdist basetemp is <run> itself (its parent holds every earlier run).
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
     lake = shared / "sim_lake"
     done = shared / "sim_lake.done"
     with open(shared / "sim_lake.lock", "w") as lock:

@@ -8,6 +8,7 @@ import json
 import shutil
 
 import pytest
+from mturk_format import FIXED
 
 from affordlake import tables
 from affordlake.cli import main
@@ -18,35 +19,6 @@ from affordlake.ingest.responses import ingest_responses
 from affordlake.lake import Lake
 from affordlake.schemas.vocabulary import DEFAULT_LABELS
 
-FIXED = [
-    "HITId",
-    "HITTypeId",
-    "Title",
-    "Description",
-    "Keywords",
-    "Reward",
-    "CreationTime",
-    "MaxAssignments",
-    "RequesterAnnotation",
-    "AssignmentDurationInSeconds",
-    "AutoApprovalDelayInSeconds",
-    "Expiration",
-    "NumberOfSimilarHITs",
-    "LifetimeInSeconds",
-    "AssignmentId",
-    "WorkerId",
-    "AssignmentStatus",
-    "AcceptTime",
-    "SubmitTime",
-    "AutoApprovalTime",
-    "ApprovalTime",
-    "RejectionTime",
-    "RequesterFeedback",
-    "WorkTimeInSeconds",
-    "LifetimeApprovalRate",
-    "Last30DaysApprovalRate",
-    "Last7DaysApprovalRate",
-]
 HEADER = [*FIXED, "Input.episode_id", "Input.video_url", "Answer.taskAnswers", "Approve", "Reject"]
 LABELS = [label for label, _ in DEFAULT_LABELS]
 
@@ -197,3 +169,32 @@ def test_not_a_batch_results_file(lake, tmp_path):
     path.write_text("episode_id,participant_id\nx,y\n")
     argv = ["ingest", "responses", "--lake", str(lake.root), "--format", "mturk", str(path)]
     assert main(argv) == 2
+
+
+def test_answer_shapes_a_real_crowd_form_submits(lake, known, tmp_path):
+    """crowd-checkbox gives {"on": true}, a hidden input "true", a plain radio its value."""
+    episode = known[1][0]
+    body = {
+        "freeform": "tipped",
+        "valid": {"touch": {"on": True}, "tip": {"on": True}, "push": {"on": False}},
+        "canonical": "tip",
+        "robot_familiarity": "lt10",
+        "sex": "male",
+        "english_first": "no",
+        "video_ended": "true",
+    }
+    row = assignment(1, episode)
+    row["Answer.taskAnswers"] = json.dumps([body])
+    report = ingest_responses(lake.root, write(tmp_path / "shapes.csv", [row]), fmt="mturk")
+    assert (report.accepted, report.rejected) == (1, 0)
+    resp = tables.read_table(lake, "responses").to_pylist()[0]
+    assert resp["canonical_label"] == "tip"
+    assert resp["passed_quality_checks"] is True
+    labels = sorted(tables.read_table(lake, "response_labels")["label"].to_pylist())
+    assert labels == ["tip", "touch"]
+    person = tables.read_table(lake, "participants").to_pylist()[0]
+    assert (person["robot_familiarity"], person["sex"], person["english_first"]) == (
+        "lt10",
+        "male",
+        False,
+    )

@@ -159,3 +159,16 @@ def test_errors_are_one_line_and_non_zero(lake, capsys, argv, message):
 def test_missing_lake_folder(tmp_path, capsys):
     code, _, err = run(capsys, "query", "cooccurrence", "--lake", str(tmp_path / "nope"))
     assert code != 0 and "no such folder" in err
+
+
+def test_report_writes_every_query_as_csv(lake, tmp_path):
+    from affordlake.queries.report import write_report
+
+    lines = write_report(lake, tmp_path, plots=False)
+    names = {q.name for q in list_queries()}
+    for name in names:
+        assert (tmp_path / f"{name}.csv").exists()
+    assert (tmp_path / "cp_matrix_wide.csv").read_text().splitlines()[
+        0
+    ] == '"a","touch","push","move"'
+    assert len(lines) == len(names) + 2

@@ -243,10 +243,23 @@ def test_label_frequencies_parameters(lake):
     rows = run_query(lake, "label_frequencies", {"min_count": 1, "min_labels": 1}).to_pylist()
     freeform = {r["label"]: r["count"] for r in rows if r["kind"] == "freeform"}
     assert freeform == {"push": 3, "knock": 2, "touch": 1, "miss": 1}
-    rows = run_query(lake, "label_frequencies", {"min_count": 1, "passed_only": False}).to_pylist()
-    assert ("grab", 1) in [(r["label"], r["count"]) for r in rows if r["kind"] == "freeform"]
     valid = {r["label"]: r["count"] for r in rows if r["kind"] == "valid"}
     assert valid["touch"] == 4  # r3 counts now
+    rows = run_query(lake, "label_frequencies", {"min_count": 1, "passed_only": False}).to_pylist()
+    assert ("grab", 1) in [(r["label"], r["count"]) for r in rows if r["kind"] == "freeform"]
+
+
+def test_freeform_without_a_verb_is_kept_as_written(tmp_path):
+    rows = [
+        dict(response_id=f"r{i}", freeform=text)
+        for i, text in enumerate(["  Zzz ", "zzz", "pushed"])
+    ]
+    lake = make_lake(tmp_path, rows, labels=["push"])
+    got = run_query(lake, "label_frequencies", {"min_count": 1}).to_pylist()
+    assert [(r["label"], r["count"]) for r in got if r["kind"] == "freeform"] == [
+        ("zzz", 2),
+        ("push", 1),
+    ]
 
 
 def test_participant_stats_by_hand(lake):

@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import sqlite3
-import sys
-from pathlib import Path
 
 import httpx
 import pytest
 from fastapi.testclient import TestClient
+from survey_helpers import answer, free_port, start_server, video_lake
 
 from affordlake.lake import Lake
 from affordlake.survey.app import answers_path, create_app
-
-sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: helpers by path
-from survey_helpers import answer, free_port, start_server, video_lake  # noqa: E402
 
 
 @pytest.fixture()

@@ -8,18 +8,15 @@ headless chromium through it; ``survey export`` then ingests the answer.
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
+from survey_helpers import free_port, start_server
 
 from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.pseudonym import pseudonymise
 from affordlake.queries.connection import connect
 from affordlake.survey.export import export_answers
-
-sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: helpers by path
-from survey_helpers import free_port, start_server  # noqa: E402
 
 CHROMIUM = shutil.which("chromium")
 # Flags from ../shared/notes/browser-tests.md: quiet and offline.

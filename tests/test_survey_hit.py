@@ -15,42 +15,13 @@ import shutil
 from html.parser import HTMLParser
 
 import pytest
+from mturk_format import FIXED
 
 from affordlake.cli import main
 from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.responses import ingest_responses
 from affordlake.queries.connection import connect
 from affordlake.schemas.vocabulary import DEFAULT_LABELS
-
-FIXED = [
-    "HITId",
-    "HITTypeId",
-    "Title",
-    "Description",
-    "Keywords",
-    "Reward",
-    "CreationTime",
-    "MaxAssignments",
-    "RequesterAnnotation",
-    "AssignmentDurationInSeconds",
-    "AutoApprovalDelayInSeconds",
-    "Expiration",
-    "NumberOfSimilarHITs",
-    "LifetimeInSeconds",
-    "AssignmentId",
-    "WorkerId",
-    "AssignmentStatus",
-    "AcceptTime",
-    "SubmitTime",
-    "AutoApprovalTime",
-    "ApprovalTime",
-    "RejectionTime",
-    "RequesterFeedback",
-    "WorkTimeInSeconds",
-    "LifetimeApprovalRate",
-    "Last30DaysApprovalRate",
-    "Last7DaysApprovalRate",
-]
 
 
 class _Fields(HTMLParser):

@@ -12,18 +12,14 @@ import itertools
 import queue
 import signal
 import sqlite3
-import sys
 import threading
 import time
-from pathlib import Path
 
 import httpx
+from survey_helpers import answer, free_port, start_server, video_lake
 
 from affordlake.lake import Lake
 from affordlake.survey.app import answers_path
-
-sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: helpers by path
-from survey_helpers import answer, free_port, start_server, video_lake  # noqa: E402
 
 CLIENTS = 50
 ANSWERS = 2000
