@@ -244,6 +244,9 @@ def main() -> int:
             f" in {time.perf_counter() - t0:.1f} s"
         )
 
+        # pyarrow imports pandas (when installed) on first use, ~0.2 s once per
+        # process: paid here, before either timing, as library imports are.
+        pa.array([0])
         t0 = time.perf_counter()
         messages = decode_everything(paths)
         baseline = time.perf_counter() - t0

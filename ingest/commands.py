@@ -23,7 +23,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     eps = sub.add_parser("episodes", help="scan the lake's MCAP logs into objects and episodes")
     eps.add_argument("--lake", required=True, type=Path, help="lake folder")
     eps.add_argument("--strict", action="store_true", help="exit 1 when any file could not be read")
-    eps.add_argument("--workers", type=int, default=None, help="reader threads (default: up to 2)")
+    eps.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="reader processes for large scans (default: one per core)",
+    )
     eps.set_defaults(func=_episodes)
 
     res = sub.add_parser("responses", help="load one file of survey responses")

@@ -1,6 +1,6 @@
 """Read one episode MCAP the cheap way: footer, summary, the ``episode`` Metadata record.
 
-The file is read once (it must be hashed anyway); the MCAP structure is then
+The file is mapped once (it must be hashed anyway); the MCAP structure is then
 walked in memory with ``struct``, following the MCAP spec's record framing
 (opcode u8, length u64): magic at both ends, the footer, the summary section
 and its CRC, the data-section CRC when the writer recorded one, chunk indexes
@@ -13,6 +13,7 @@ decoded, so the cost is O(files), not O(frames). (The ``mcap`` library's
 
 from __future__ import annotations
 
+import mmap
 import struct
 import zlib
 
@@ -31,11 +32,11 @@ class ScanError(Exception):
     """The file is not a readable episode log; the message says why, in a few words."""
 
 
-def episode_metadata(data: bytes) -> dict[str, str]:
-    """The ``episode`` Metadata record of an MCAP held in memory (or ``ScanError``)."""
-    if not data.startswith(MAGIC):
+def episode_metadata(data: bytes | mmap.mmap) -> dict[str, str]:
+    """The ``episode`` Metadata record of an MCAP in memory or memory-mapped (or ``ScanError``)."""
+    if data[: len(MAGIC)] != MAGIC:
         raise ScanError("not an MCAP file (no MCAP magic at the start)")
-    if len(data) < 2 * len(MAGIC) + FOOTER_BYTES or not data.endswith(MAGIC):
+    if len(data) < 2 * len(MAGIC) + FOOTER_BYTES or data[-len(MAGIC) :] != MAGIC:
         raise ScanError(f"truncated: no MCAP footer at the end ({len(data)} bytes)")
     footer_at = len(data) - len(MAGIC) - FOOTER_BYTES
     opcode, length, summary_start, _, summary_crc = struct.unpack_from("<BQQQI", data, footer_at)
