@@ -1,7 +1,8 @@
 """Speed of the simulated episodes, as ratios against baselines run in the same invocation.
 
-1. physics-only episode vs a raw PyBullet loop of the same scene and step count
-   (resetSimulation + load, IK + motor command + step each step)   target <= 1.2x
+1. physics-only episode vs a raw PyBullet loop of the same scene, action and
+   step count (resetSimulation + load, IK + motor command + step each step;
+   each raw run replays the yaw and action our episode drew)        target <= 1.2x
 2. episode with video vs that raw loop plus raw getCameraImage for the same
    frame count                                                     target <= 1.3x
 3. --workers 2 vs --workers 1, episodes/s (physics only)           target >= 1.7x
@@ -12,6 +13,7 @@ usage: python benchmarks/bench_sim.py [--episodes N]
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import tempfile
 import time
@@ -24,21 +26,28 @@ from affordlake.sim_logger.batch import Task, _Worker, simulate
 from affordlake.sim_logger.catalog import default_catalog, select
 from affordlake.sim_logger.collision import collision_model
 from affordlake.sim_logger.episode import SimParams
+from affordlake.sim_logger.reader import read_metadata
 from affordlake.sim_logger.scene import build
 
 OBJECT = "002_master_chef_can"
 
 
-def raw_loop(client, spec, model, params: SimParams, frames: bool) -> None:
-    """The same scene and steps with nothing but PyBullet calls (no logging, no files)."""
+def raw_loop(client, spec, model, params: SimParams, frames: bool, yaw: float, action) -> None:
+    """The same scene, action and steps with nothing but PyBullet calls (no logging, no files)."""
     import pybullet as p
 
-    robot = build(client, spec, model, np.array([0, 0, 0, 1.0]), visual=frames).robot
-    start, end = np.array([-0.1, 0.0, 0.1]), np.array([0.1, 0.0, 0.1])
+    yaw_q = np.array([0.0, 0.0, np.sin(yaw / 2.0), np.cos(yaw / 2.0)])
+    scene = build(client, spec, model, yaw_q, visual=frames)
+    robot = scene.robot
+    centroid = np.asarray(
+        p.getBasePositionAndOrientation(scene.object_body, physicsClientId=client)[0]
+    )
+    start, end = centroid + action[:3], centroid + action[3:]
     view, proj = params.camera.view_matrix(), params.camera.projection_matrix()
     motion, settle = params.steps(params.duration_s), params.steps(params.settle_s)
     pre = params.steps(params.pre_settle_s)
     frame_every = int(round(1.0 / (params.fps * params.timestep)))
+    robot.command(robot.ik(start))
     for _ in range(pre):
         p.stepSimulation(physicsClientId=client)
     for k in range(motion + settle + 1):
@@ -60,14 +69,20 @@ def raw_loop(client, spec, model, params: SimParams, frames: bool) -> None:
         p.stepSimulation(physicsClientId=client)
 
 
-def timed(fn, repeats: int) -> float:
-    """Median seconds of ``fn`` over ``repeats`` runs."""
-    times = []
-    for _ in range(repeats):
+def paired(worker: _Worker, spec, model, params: SimParams, indices, frames: bool):
+    """Median seconds of our episodes and of the raw loop replaying each one's yaw and action."""
+    ours, raw = [], []
+    for index in indices:
+        task = Task(OBJECT, 0, index)
         t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
+        worker.run(task)
+        ours.append(time.perf_counter() - t)
+        meta = read_metadata(worker.lake.episode_mcap(OBJECT, task.episode_id))
+        yaw, action = float(meta["yaw0"]), np.array(json.loads(meta["action"]))
+        t = time.perf_counter()
+        raw_loop(worker.client, spec, model, params, frames, yaw, action)
+        raw.append(time.perf_counter() - t)
+    return float(np.median(ours)), float(np.median(raw))
 
 
 def main() -> int:
@@ -84,17 +99,14 @@ def main() -> int:
         # 1. physics only
         params = SimParams(video=False)
         worker = _Worker(tmp / "lake1", [spec], models, params)
-        idx = iter(range(10_000))
-        ours = timed(lambda: worker.run(Task(OBJECT, 0, next(idx))), a.episodes)
-        raw = timed(lambda: raw_loop(worker.client, spec, model, params, False), a.episodes)
+        ours, raw = paired(worker, spec, model, params, range(a.episodes), frames=False)
         rows.append(("physics-only episode / raw PyBullet loop", ours, raw, ours / raw, "<= 1.2"))
 
         # 2. with video
         vparams = SimParams(video=True)
         vworker = _Worker(tmp / "lake2", [spec], models, vparams)
         reps = max(2, a.episodes // 2)
-        ours_v = timed(lambda: vworker.run(Task(OBJECT, 0, next(idx))), reps)
-        raw_v = timed(lambda: raw_loop(vworker.client, spec, model, vparams, True), reps)
+        ours_v, raw_v = paired(vworker, spec, model, vparams, range(reps), frames=True)
         rows.append(
             ("video episode / raw loop + getCameraImage", ours_v, raw_v, ours_v / raw_v, "<= 1.3")
         )
