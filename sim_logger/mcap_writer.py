@@ -30,6 +30,7 @@ TOPIC_CONTACTS = "/contacts"
 TOPIC_VIDEO = "/camera/video"
 TOPIC_CALIBRATION = "/camera/calibration"
 TOPIC_OBJECT_POINTS = "/object/points"  # the collision hulls' vertices, in object_mesh
+TOPIC_GRIPPER_POINTS = "/robot/gripper/points"  # a sketch of the open gripper, in ee
 
 # x, y, z, normal_x, normal_y, normal_z, normal_force: float32 each.
 CONTACT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z", "normal_force")
@@ -157,6 +158,8 @@ def write_episode_mcap(
     if object_points is not None:
         cloud = _point_cloud(OBJECT_MESH_FRAME, ("x", "y", "z"), object_points, 0)
         events.append((0, 1, TOPIC_OBJECT_POINTS, cloud))
+    gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), rec.gripper_points, 0)
+    events.append((0, 1, TOPIC_GRIPPER_POINTS, gripper))
     for t, obj, ee in zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True):
         ns = _ns(t)
         msg = FrameTransforms()

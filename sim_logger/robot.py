@@ -17,6 +17,7 @@ URDF = "franka_panda/panda.urdf"
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)
 EE_LINK = 11  # panda_grasptarget
+GRIPPER_LINKS = (8, 9, 10)  # panda_hand, panda_leftfinger, panda_rightfinger
 FINGER_OPEN = 0.04  # m, each finger (fully open)
 # Mounted 0.55 m behind the object (-x), on the floor: every point of the
 # action volume is 0.4-0.75 m away, well inside the Panda's 0.855 m reach.
@@ -106,3 +107,33 @@ class Robot:
             self.body, EE_LINK, computeForwardKinematics=True, physicsClientId=self.client
         )
         return np.asarray(s[4]), np.asarray(s[5])
+
+    def gripper_outline(self, per_edge: int = 8) -> np.ndarray:
+        """Points on the edges of the hand's and fingers' boxes, in the tool (``ee``) frame.
+
+        The episode log carries the tool's pose but no robot geometry; this
+        sketch, logged once in the ``ee`` frame, moves with it in a 3D view.
+        The boxes are PyBullet's world AABBs, tight while the tool points
+        straight down (the hand is then aligned with the world axes).
+        """
+        import pybullet as p
+
+        pos, quat = self.ee_pose()
+        inv_pos, inv_quat = p.invertTransform(pos, quat)
+        rot = np.array(p.getMatrixFromQuaternion(inv_quat)).reshape(3, 3)
+        t = np.linspace(0.0, 1.0, per_edge)
+        points = []
+        for link in GRIPPER_LINKS:
+            lo, hi = (
+                np.asarray(v) for v in p.getAABB(self.body, link, physicsClientId=self.client)
+            )
+            for axis in range(3):  # the 4 edges along each axis
+                others = [a for a in range(3) if a != axis]
+                for corner in ((0, 0), (0, 1), (1, 0), (1, 1)):
+                    edge = np.empty((per_edge, 3))
+                    edge[:, axis] = lo[axis] + t * (hi[axis] - lo[axis])
+                    for a, pick in zip(others, corner, strict=True):
+                        edge[:, a] = hi[a] if pick else lo[a]
+                    points.append(edge)
+        world = np.concatenate(points)
+        return world @ rot.T + np.asarray(inv_pos)
