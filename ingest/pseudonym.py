@@ -31,19 +31,27 @@ def key_path(lake: Lake) -> Path:
 
 
 def lake_key(lake: Lake) -> bytes:
-    """The lake's secret, created atomically on first use (O_EXCL: two ingests agree)."""
+    """The lake's secret, created on first use; two processes racing agree on one key.
+
+    The key is written whole to a temporary file, then hard-linked to its
+    name: ``link`` fails if the name exists, so the first writer wins and no
+    reader ever sees a half-written key.
+    """
     path = key_path(lake)
     if not path.exists():
         lake.meta_dir.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{KEY_FILE}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        except FileExistsError:
-            pass
-        else:
             with os.fdopen(fd, "wb") as f:
                 f.write(secrets.token_bytes(32))
                 f.flush()
                 os.fsync(f.fileno())
+            os.link(tmp, path)
+        except FileExistsError:
+            pass
+        finally:
+            tmp.unlink(missing_ok=True)
     key = path.read_bytes()
     if len(key) < 16:
         raise OSError(f"{path}: pseudonym key is damaged ({len(key)} bytes)")
