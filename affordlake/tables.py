@@ -30,6 +30,9 @@ from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES, table_schema
 
 MANIFEST_FORMAT = 1
+# DuckDB's own row-group size: readers scan a file's row groups in parallel, and
+# pyarrow's default (1Mi rows) would leave a 1M-row table to one thread.
+ROW_GROUP_ROWS = 122_880
 
 
 def _manifest_path(lake: Lake) -> Path:
@@ -108,7 +111,7 @@ def _write_part(lake: Lake, table: str, data: pa.Table, commit: int) -> str:
     )
     target = lake.table_dir(table) / f"part-{commit:06d}-{uuid.uuid4().hex[:12]}.parquet"
     with atomic_path(target) as tmp:
-        pq.write_table(data, tmp, compression="zstd")
+        pq.write_table(data, tmp, compression="zstd", row_group_size=ROW_GROUP_ROWS)
     return lake.relative(target)
 
 

@@ -58,6 +58,12 @@ def build_lake(root: Path, n: int, episodes: int = 2000, participants: int = 50_
     episode_ids = np.array([f"ep-{i:05d}" for i in range(episodes)])
     participant_ids = np.array([f"part-{i:06d}" for i in range(participants)])
     first_label = labels[order[:, 0]]
+    # each response's ticked labels, sorted (as ingest stores responses.valid_labels)
+    chosen = np.where(ticked, labels[order], "~")  # "~" sorts after every label id
+    chosen.sort(axis=1)
+    valid_labels = pa.ListArray.from_arrays(
+        pa.array(np.concatenate([[0], np.cumsum(k)]), pa.int32()), chosen[ticked]
+    )
     now = datetime(2025, 1, 1, tzinfo=UTC)
     responses = pa.table(
         {
@@ -67,6 +73,7 @@ def build_lake(root: Path, n: int, episodes: int = 2000, participants: int = 50_
             "source": pa.array(["simulated"] * n),
             "freeform": pa.nulls(n, pa.string()),
             "canonical_label": np.where(k > 0, first_label, "nothing"),
+            "valid_labels": valid_labels,
             "submitted_at": pa.array([now] * n, pa.timestamp("us", tz="UTC")),
             "work_time_s": rng.uniform(10, 60, n),
             "passed_quality_checks": rng.random(n) < 0.9,

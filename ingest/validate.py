@@ -290,7 +290,8 @@ def judge(
     responses = con.sql(
         """
         SELECT response_id, episode_id, pid AS participant_id, source, freeform,
-          canonical_label, submitted AS submitted_at, work_time AS work_time_s,
+          canonical_label, list_sort(labels) AS valid_labels,
+          submitted AS submitted_at, work_time AS work_time_s,
           passed AS passed_quality_checks, quality_reason, $batch_id AS batch_id
         FROM v WHERE final_reason IS NULL ORDER BY line
         """,

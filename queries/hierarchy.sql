@@ -23,22 +23,28 @@ WITH vocab AS (
         END AS bit
     FROM labels
 ),
-masks AS (
-    SELECT rl.response_id, bit_or(1::HUGEINT << v.bit) AS mask
-    FROM response_labels AS rl
-    JOIN vocab AS v ON v.label_id = rl.label
-    GROUP BY rl.response_id
-    HAVING bit_count(mask) >= $min_labels
+label_sets AS (
+    -- one pass over responses: the label sets of the counted responses, few distinct
+    SELECT valid_labels, count(*) AS responses
+    FROM responses
+    WHERE passed_quality_checks OR NOT $passed_only
+    GROUP BY valid_labels
+),
+set_labels AS (
+    SELECT valid_labels, responses, unnest(valid_labels) AS label FROM label_sets
 ),
 mask_counts AS (
-    SELECT m.mask, count(*) AS responses
-    FROM masks AS m
-    -- drop the responses marked failed: a small build side, unlike a semi join
-    -- with the (many) passed ones; response_labels rows belong to responses
-    -- (ingest commits both together)
-    ANTI JOIN responses AS r
-        ON r.response_id = m.response_id AND NOT r.passed_quality_checks AND $passed_only
-    GROUP BY m.mask
+    -- each label set as a bitmask of the vocabulary (labels outside it are ignored)
+    SELECT mask, sum(responses)::BIGINT AS responses
+    FROM (
+        SELECT sl.valid_labels, any_value(sl.responses) AS responses,
+            bit_or(1::HUGEINT << v.bit) AS mask
+        FROM set_labels AS sl
+        JOIN vocab AS v ON v.label_id = sl.label
+        GROUP BY sl.valid_labels
+    )
+    WHERE bit_count(mask) >= $min_labels
+    GROUP BY mask
 ),
 pairs AS (
     SELECT

@@ -61,6 +61,7 @@ def response_row(response_id: str, **values: object) -> dict:
         "source": "simulated",
         "freeform": None,
         "canonical_label": None,
+        "valid_labels": [],
         "submitted_at": EPOCH,
         "work_time_s": None,
         "passed_quality_checks": True,
@@ -94,7 +95,7 @@ def make_lake(
     for spec in responses:
         spec = dict(spec)
         ticked = spec.pop("labels", ())
-        row = response_row(**spec)
+        row = response_row(**spec, valid_labels=sorted(set(ticked)))
         response_rows.append(row)
         label_rows += [{"response_id": row["response_id"], "label": label} for label in ticked]
     lake = Lake(Path(root))

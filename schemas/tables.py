@@ -274,6 +274,12 @@ RESPONSES = TableSchema(
                 "the single most specific label (labels.label_id)",
                 nullable=True,
             ),
+            field(
+                "valid_labels",
+                pa.list_(pa.string()),
+                "the valid labels ticked, sorted (empty when none): the same set as the"
+                " response's response_labels rows, kept here so label sets group in one pass",
+            ),
             field("submitted_at", TIMESTAMP, "when the answer was submitted", unit="UTC"),
             field("work_time_s", pa.float64(), "time spent on the answer", unit="s", nullable=True),
             field(

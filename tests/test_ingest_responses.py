@@ -15,6 +15,7 @@ from affordlake.cli import main
 from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.responses import ingest_responses
 from affordlake.lake import Lake
+from affordlake.queries.connection import connect
 
 HEADER = [
     "response_id",
@@ -102,6 +103,14 @@ def test_good_rows_land_in_every_table(lake, eps, tmp_path):
     assert got[0]["work_time_s"] == 31.5 and got[0]["submitted_at"].isoformat().startswith(
         "2025-10-09T07:30:20"
     )
+    # responses.valid_labels is the response's response_labels set, sorted.
+    assert [r["valid_labels"] for r in got] == [["push", "touch"]] * 4 + [[]]
+    con = connect(lake)
+    assert con.execute(
+        "SELECT count(*) FROM responses r WHERE r.valid_labels <> coalesce((SELECT"
+        " list_sort(list(l.label)) FROM response_labels l WHERE l.response_id = r.response_id),"
+        " [])"
+    ).fetchone() == (0,)
     # Worker ids are pseudonymised before they reach a table.
     people = tables.read_table(lake, "participants")["participant_id"].to_pylist()
     assert all(p.startswith("p_") and len(p) == 22 for p in people)
