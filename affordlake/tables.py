@@ -54,8 +54,15 @@ def load_manifest(lake: Lake) -> dict:
 
 def table_files(lake: Lake, table: str) -> list[Path]:
     """The live Parquet files of ``table`` (empty when it has none yet)."""
-    table_schema(table)
+    spec = table_schema(table)
     entry = load_manifest(lake)["tables"].get(table, {})
+    found = entry.get("schema_version", spec.version)
+    if entry.get("files") and found != spec.version:
+        raise AffordlakeError(
+            f"{lake.root}: table {table} has schema_version {found}, this affordlake reads"
+            f" {spec.version} (docs/data-dictionary.md); rebuild it (re-ingest) or use the"
+            " affordlake version that wrote it"
+        )
     return [lake.root / rel for rel in entry.get("files", [])]
 
 
@@ -147,10 +154,16 @@ def commit(
             tables[name] = {"files": files, "rows": data.num_rows}
         for name, data in append.items():
             entry = tables.setdefault(name, {"files": [], "rows": 0})
+            version = table_schema(name).version
+            if entry["files"] and entry.get("schema_version", version) != version:
+                raise AffordlakeError(
+                    f"{lake.root}: table {name} has schema_version {entry['schema_version']};"
+                    f" rows of version {version} cannot be added to it (rebuild the table)"
+                )
             entry["files"] = [*entry["files"], _write_part(lake, name, data, number)]
             entry["rows"] = entry["rows"] + data.num_rows
-        for name, entry in tables.items():
-            entry["schema_version"] = table_schema(name).version
+        for name in (*replace, *append):  # the tables written now; others keep theirs
+            tables[name]["schema_version"] = table_schema(name).version
         previous_retired = manifest.get("retired", [])
         new_manifest = {
             "format": MANIFEST_FORMAT,

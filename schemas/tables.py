@@ -244,7 +244,7 @@ PARTICIPANTS = TableSchema(
 
 RESPONSES = TableSchema(
     name="responses",
-    version=1,
+    version=2,  # 2: valid_labels
     description="One survey answer about one episode.",
     key=("response_id",),
     schema=pa.schema(

@@ -87,7 +87,6 @@ class EpisodeRecord:
     frame_times_s: np.ndarray
     ee_max_error_m: float
     mesh_from_centroid: np.ndarray  # (7,) pose of the mesh frame in the object frame
-    gripper_points: np.ndarray  # (k, 3) sketch of the open gripper in the ee frame
 
     @property
     def effect(self) -> np.ndarray:
@@ -174,7 +173,6 @@ def run_episode(
     robot.command(q_start)
     for _ in range(params.steps(params.pre_settle_s)):
         p.stepSimulation(physicsClientId=client)
-    gripper_points = robot.gripper_outline()
 
     # The inertial frame PyBullet reports is the centroid along the principal
     # axes; poses are logged in the object's own (mesh-aligned) orientation.
@@ -246,5 +244,4 @@ def run_episode(
         frame_times_s=np.asarray(frame_times),
         ee_max_error_m=max_err,
         mesh_from_centroid=mesh_from_centroid,
-        gripper_points=gripper_points,
     )

@@ -158,7 +158,9 @@ def write_episode_mcap(
     if object_points is not None:
         cloud = _point_cloud(OBJECT_MESH_FRAME, ("x", "y", "z"), object_points, 0)
         events.append((0, 1, TOPIC_OBJECT_POINTS, cloud))
-    gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), rec.gripper_points, 0)
+    from affordlake.sim_logger.robot import gripper_outline
+
+    gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), gripper_outline(), 0)
     events.append((0, 1, TOPIC_GRIPPER_POINTS, gripper))
     for t, obj, ee in zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True):
         ns = _ns(t)

@@ -9,6 +9,7 @@ along the world y axis, so a +x motion sweeps the open hand like a paddle.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,25 +109,35 @@ class Robot:
         )
         return np.asarray(s[4]), np.asarray(s[5])
 
-    def gripper_outline(self, per_edge: int = 8) -> np.ndarray:
-        """Points on the edges of the hand's and fingers' boxes, in the tool (``ee``) frame.
 
-        The episode log carries the tool's pose but no robot geometry; this
-        sketch, logged once in the ``ee`` frame, moves with it in a 3D view.
-        The boxes are PyBullet's world AABBs, tight while the tool points
-        straight down (the hand is then aligned with the world axes).
-        """
-        import pybullet as p
+@functools.cache
+def gripper_outline(per_edge: int = 8) -> np.ndarray:
+    """Points on the edges of the open gripper's hand and finger boxes, in the ``ee`` frame.
 
-        pos, quat = self.ee_pose()
+    The episode log carries the tool's pose but no robot geometry; this
+    sketch, logged once in the ``ee`` frame, moves with it in a 3D view. It is
+    measured in a scratch PyBullet client (the tool pointing down, as in every
+    episode), never in an episode's world, so logging it cannot change the
+    physics. The boxes are PyBullet's world AABBs, tight while the tool points
+    straight down (the hand is then aligned with the world axes).
+    """
+    import pybullet as p
+
+    client = p.connect(p.DIRECT)
+    try:
+        import pybullet_data
+
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=client)
+        robot = Robot.load(client)
+        robot.reset(robot.ik(np.array(BASE_POSITION) + (0.55, 0.0, 0.15)))
+        pos, quat = robot.ee_pose()
         inv_pos, inv_quat = p.invertTransform(pos, quat)
         rot = np.array(p.getMatrixFromQuaternion(inv_quat)).reshape(3, 3)
         t = np.linspace(0.0, 1.0, per_edge)
-        points = []
+        edges = []
         for link in GRIPPER_LINKS:
-            lo, hi = (
-                np.asarray(v) for v in p.getAABB(self.body, link, physicsClientId=self.client)
-            )
+            box = p.getAABB(robot.body, link, physicsClientId=client)
+            lo, hi = (np.asarray(v) for v in box)
             for axis in range(3):  # the 4 edges along each axis
                 others = [a for a in range(3) if a != axis]
                 for corner in ((0, 0), (0, 1), (1, 0), (1, 1)):
@@ -134,6 +145,7 @@ class Robot:
                     edge[:, axis] = lo[axis] + t * (hi[axis] - lo[axis])
                     for a, pick in zip(others, corner, strict=True):
                         edge[:, a] = hi[a] if pick else lo[a]
-                    points.append(edge)
-        world = np.concatenate(points)
-        return world @ rot.T + np.asarray(inv_pos)
+                    edges.append(edge)
+    finally:
+        p.disconnect(client)
+    return np.concatenate(edges) @ rot.T + np.asarray(inv_pos)

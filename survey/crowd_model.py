@@ -209,7 +209,9 @@ def tick(
         if rng.random() < 0.5:
             return [chosen]
         return [next(lb for lb in labels if lb in perceived or lb == chosen)]
-    ticked = {chosen} | {lb for lb in perceived if rng.random() < 0.85}
+    # sorted: a set's order follows str hashing, which differs between processes,
+    # and each draw here consumes the seeded RNG
+    ticked = {chosen} | {lb for lb in sorted(perceived) if rng.random() < 0.85}
     if ticked & set(CONTACT_LABELS) and rng.random() < 0.92:
         ticked.add("touch")  # tip, knock, push... imply touch
     if ticked & {"push", "slide"} and rng.random() < 0.7:

@@ -75,3 +75,17 @@ def test_atomic_files_get_ordinary_permissions(tmp_path):
 
     write_text(tmp_path / "a.txt", "x")
     assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o666 & ~_UMASK != 0o600
+
+
+def test_a_table_of_another_schema_version_is_refused_in_one_line(tmp_path):
+    lake = Lake(tmp_path)
+    tables.commit(lake, replace={"labels": _labels(3)})
+    manifest = tables.load_manifest(lake)
+    manifest["tables"]["labels"]["schema_version"] = 0  # as an older affordlake wrote it
+    tables._publish(lake, manifest)
+    with pytest.raises(AffordlakeError, match="table labels has schema_version 0, this affordlake"):
+        connect(lake)
+    with pytest.raises(AffordlakeError, match="rows of version 1 cannot be added"):
+        tables.commit(lake, append={"labels": _labels(1)})
+    tables.commit(lake, replace={"labels": _labels(2)})  # rebuilding it is the way out
+    assert tables.read_table(lake, "labels").num_rows == 2

@@ -117,3 +117,32 @@ def test_agreement_on_the_crowd(crowd_lake, tmp_path, capsys):
     assert 0 < report["alpha_canonical"] < 1  # people disagree, but not at random
     assert all(ep["dawid_skene"] for ep in report["per_episode"])  # ~25 answers each
     assert len(out.read_text().splitlines()) == 19
+
+
+CROWD_DIGEST = """
+import hashlib, json, sys
+from affordlake.lake import Lake
+from affordlake.survey.crowd import crowd_rows, load_cues
+from affordlake.schemas.vocabulary import DEFAULT_LABELS
+rows = crowd_rows(load_cues(Lake(sys.argv[1])), [lb for lb, _ in DEFAULT_LABELS], 200, 3, None)
+print(hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest())
+"""
+
+
+def test_same_seed_same_answers_in_every_process(sim_lake):
+    """Python salts str hashes per process: no draw may follow a set's order."""
+    import os
+    import subprocess
+    import sys
+
+    digests = {
+        subprocess.run(
+            [sys.executable, "-c", CROWD_DIGEST, str(sim_lake)],
+            env={**os.environ, "PYTHONHASHSEED": salt},
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for salt in ("1", "2", "3")
+    }
+    assert len(digests) == 1
