@@ -62,7 +62,7 @@ class _Worker:
     def run(self, task: Task) -> tuple[str, str, str]:
         from affordlake.sim_logger.episode import run_episode
         from affordlake.sim_logger.mcap_writer import episode_metadata, write_episode_mcap
-        from affordlake.sim_logger.video import encode_annexb, write_mp4
+        from affordlake.sim_logger.video import encode_annexb, rgb_to_yuv420p, write_mp4
 
         spec, model = self.specs[task.object_id], self.models[task.object_id]
         eid = task.episode_id
@@ -78,9 +78,10 @@ class _Worker:
         packets: list[bytes] = []
         if self.params.video:
             mp4 = self.lake.episode_video(task.object_id, eid)
-            write_mp4(mp4, rec.frames, self.params.fps)
+            planes = [rgb_to_yuv420p(f) for f in rec.frames]  # once, for both encodes
+            write_mp4(mp4, planes, self.params.fps)
             video_rel = self.lake.relative(mp4)
-            packets = encode_annexb(rec.frames, self.params.fps)
+            packets = encode_annexb(planes, self.params.fps)
         collision = {
             "source": model.source,
             "parts": len(model.parts),

@@ -17,26 +17,24 @@ def _sha(path) -> str:
 
 
 def test_same_seed_same_bytes_across_worker_counts(sim_lake, tmp_path):
-    # sim_lake was built with 2 workers and all 9 objects; redo two of its
-    # episodes alone, in one process, in the opposite order.
+    # sim_lake was built with 2 workers and all 9 objects; redo four of its
+    # episodes in this one process, in another order: several encodes in a
+    # row, where encoder state or buffer alignment could leak into the bytes.
     mine = tmp_path / "lake"
     for index in (1, 0):
         simulate(
             mine,
-            objects=["019_pitcher_base"],
+            objects=["019_pitcher_base", "025_mug"],
             episodes_per_object=index + 1,
             workers=1,
             progress=False,
         )
     a, b = Lake(sim_lake), Lake(mine)
-    for index in (0, 1):
-        eid = f"019_pitcher_base-s0-{index:04d}"
-        assert _sha(a.episode_mcap("019_pitcher_base", eid)) == _sha(
-            b.episode_mcap("019_pitcher_base", eid)
-        )
-        assert _sha(a.episode_video("019_pitcher_base", eid)) == _sha(
-            b.episode_video("019_pitcher_base", eid)
-        )
+    for object_id in ("019_pitcher_base", "025_mug"):
+        for index in (0, 1):
+            eid = f"{object_id}-s0-{index:04d}"
+            assert _sha(a.episode_mcap(object_id, eid)) == _sha(b.episode_mcap(object_id, eid))
+            assert _sha(a.episode_video(object_id, eid)) == _sha(b.episode_video(object_id, eid))
 
 
 def test_effects_independent_of_order(sim_episode):

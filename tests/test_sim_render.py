@@ -70,3 +70,21 @@ def test_calibration_matches_projection():
     clip = proj @ view @ np.append(right, 1.0)
     u = (clip[0] / clip[3] + 1) / 2 * cam.width
     assert u == pytest.approx(160 + k[0, 0] * 0.1, abs=1e-6)
+
+
+def test_yuv_conversion_is_bt601_limited_range():
+    """White, black and the object's yellow give the textbook BT.601 codes, planes laid out for PyAV."""
+    import numpy as np
+
+    from affordlake.sim_logger.video import rgb_to_yuv420p
+
+    frame = np.zeros((4, 4, 3), np.uint8)
+    frame[:, :2] = (255, 255, 255)
+    frame[:2, 2:] = (255, 255, 0)
+    planes = rgb_to_yuv420p(frame)
+    assert planes.shape == (6, 4)
+    y, u, v = planes[:4], planes[4].reshape(2, 2), planes[5].reshape(2, 2)
+    assert y[0, 0] == 235 and y[3, 3] == 16 and y[0, 3] == 210
+    assert (u[0, 0], v[0, 0]) == (128, 128)  # white: no chroma
+    assert (u[0, 1], v[0, 1]) == (16, 146)  # yellow
+    assert (u[1, 1], v[1, 1]) == (128, 128)  # black
