@@ -70,7 +70,12 @@ def raw_loop(client, spec, model, params: SimParams, frames: bool, yaw: float, a
 
 
 def paired(worker: _Worker, spec, model, params: SimParams, indices, frames: bool):
-    """Median seconds of our episodes and of the raw loop replaying each one's yaw and action."""
+    """Median seconds of ours and of the raw loop, and the median of the per-episode ratios.
+
+    Each raw run replays the yaw and action of the episode just timed, right
+    after it: a pair sees the same machine load, so the ratio of each pair is
+    steadier on a shared machine than the ratio of two medians.
+    """
     ours, raw = [], []
     for index in indices:
         task = Task(OBJECT, 0, index)
@@ -82,7 +87,8 @@ def paired(worker: _Worker, spec, model, params: SimParams, indices, frames: boo
         t = time.perf_counter()
         raw_loop(worker.client, spec, model, params, frames, yaw, action)
         raw.append(time.perf_counter() - t)
-    return float(np.median(ours)), float(np.median(raw))
+    ratio = float(np.median(np.array(ours) / np.array(raw)))
+    return float(np.median(ours)), float(np.median(raw)), ratio
 
 
 def main() -> int:
@@ -99,17 +105,15 @@ def main() -> int:
         # 1. physics only
         params = SimParams(video=False)
         worker = _Worker(tmp / "lake1", [spec], models, params)
-        ours, raw = paired(worker, spec, model, params, range(a.episodes), frames=False)
-        rows.append(("physics-only episode / raw PyBullet loop", ours, raw, ours / raw, "<= 1.2"))
+        ours, raw, ratio = paired(worker, spec, model, params, range(a.episodes), frames=False)
+        rows.append(("physics-only episode / raw PyBullet loop", ours, raw, ratio, "<= 1.2"))
 
         # 2. with video
         vparams = SimParams(video=True)
         vworker = _Worker(tmp / "lake2", [spec], models, vparams)
         reps = max(2, a.episodes // 2)
-        ours_v, raw_v = paired(vworker, spec, model, vparams, range(reps), frames=True)
-        rows.append(
-            ("video episode / raw loop + getCameraImage", ours_v, raw_v, ours_v / raw_v, "<= 1.3")
-        )
+        ours_v, raw_v, ratio_v = paired(vworker, spec, model, vparams, range(reps), frames=True)
+        rows.append(("video episode / raw loop + getCameraImage", ours_v, raw_v, ratio_v, "<= 1.3"))
 
         # 3. workers
         n = 4 * a.episodes
@@ -132,7 +136,10 @@ def main() -> int:
         simulate(tmp / "warm", objects=[OBJECT], episodes_per_object=1, video=False, progress=False)
         shutil.copytree(tmp / "warm" / "cache", tmp / "lake_w1" / "cache")
         shutil.copytree(tmp / "warm" / "cache", tmp / "lake_w2" / "cache")
-        w1, w2 = batch(1), batch(2)
+        # alternate, best of two rounds each: a burst of load on a shared
+        # machine then spoils one round, not the comparison
+        rounds = [(batch(1), batch(2)) for _ in range(2)]
+        w1, w2 = max(r[0] for r in rounds), max(r[1] for r in rounds)
         rows.append(("episodes/s, --workers 2 / --workers 1", w2, w1, w2 / w1, ">= 1.7"))
 
         print(f"{'measure':44s} {'ours':>9s} {'baseline':>9s} {'ratio':>7s}  target")
@@ -140,7 +147,8 @@ def main() -> int:
             print(f"{name:44s} {x:9.3f} {y:9.3f} {r:7.2f}  {target}")
         print(
             "(seconds per episode for rows 1-2, episodes/s for row 3; "
-            f"{OBJECT}, median of {a.episodes} physics / {reps} video episodes)"
+            f"{OBJECT}; rows 1-2: medians of {a.episodes} physics / {reps} video episodes, ratio ="
+            " median of per-episode ratios; row 3: best of 2 alternating rounds)"
         )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
