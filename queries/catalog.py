@@ -148,7 +148,7 @@ def _all() -> dict[str, Query]:
     folder = resources.files("affordlake.queries")
     found = {}
     for entry in sorted(folder.iterdir(), key=lambda e: e.name):
-        if entry.name.endswith(".sql"):
+        if entry.name.endswith(".sql") and not entry.name.startswith("_"):  # _*: shared parts
             name = entry.name[: -len(".sql")]
             found[name] = parse(name, entry.read_text(encoding="utf-8"))
     return found

@@ -1,13 +1,17 @@
 """A DuckDB connection with one view per lake table, named as in ``schemas/``.
 
-Besides the views it declares one type, ``valid_label``: an ENUM of the lake's
-label ids in ``label_order``. Queries that need one column per label
-(``training_set``) pivot on it, so the columns follow the lake's vocabulary
-(which is data, not code) in survey order.
+Besides the views it declares what the queries share:
+- ``valid_label``: an ENUM of the lake's label ids in ``label_order``. Queries
+  that need one column per label (``training_set``) pivot on it, so the
+  columns follow the lake's vocabulary (which is data, not code) in survey order;
+- ``label_bits`` and ``label_set_counts(min_labels, passed_only)``, from
+  ``queries/_label_sets.sql``: the label sets of the pair queries as bitmasks;
+- ``freeform_label(text)``: the lake's freeform normaliser, as SQL.
 """
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 import duckdb
@@ -17,6 +21,7 @@ from affordlake.schemas.tables import TABLES
 from affordlake.tables import table_files
 
 LABEL_TYPE = "valid_label"
+SHARED_SQL = "_label_sets.sql"
 
 
 def freeform_label(text: str | None) -> str | None:
@@ -56,6 +61,8 @@ def connect(lake: Lake | Path | str, threads: int | None = None) -> duckdb.DuckD
         " SELECT label_id FROM labels WHERE label_id IS NOT NULL"
         " GROUP BY label_id ORDER BY min(label_order), label_id)"
     )
+    # the pair queries' shared view and macro (label_bits, label_set_counts)
+    con.execute(resources.files("affordlake.queries").joinpath(SHARED_SQL).read_text("utf-8"))
     con.create_function(
         "freeform_label",
         freeform_label,

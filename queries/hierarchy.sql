@@ -14,37 +14,10 @@
 -- @param all_pairs BOOLEAN = false : also list unrelated pairs (relation 'none')
 -- @param min_labels INTEGER = 2 : only responses with at least this many valid labels
 -- @param passed_only BOOLEAN = true : only responses that passed the quality checks
-WITH vocab AS (
-    SELECT
-        label_id,
-        CASE
-            WHEN count(*) OVER () > 127 THEN error('hierarchy: more than 127 labels')
-            ELSE (row_number() OVER (ORDER BY label_order, label_id) - 1)::INTEGER
-        END AS bit
-    FROM labels
-),
-label_sets AS (
-    -- one pass over responses: the label sets of the counted responses, few distinct
-    SELECT valid_labels, count(*) AS responses
-    FROM responses
-    WHERE passed_quality_checks OR NOT $passed_only
-    GROUP BY valid_labels
-),
-set_labels AS (
-    SELECT valid_labels, responses, unnest(valid_labels) AS label FROM label_sets
-),
-mask_counts AS (
-    -- each label set as a bitmask of the vocabulary (labels outside it are ignored)
-    SELECT mask, sum(responses)::BIGINT AS responses
-    FROM (
-        SELECT sl.valid_labels, any_value(sl.responses) AS responses,
-            bit_or(1::HUGEINT << v.bit) AS mask
-        FROM set_labels AS sl
-        JOIN vocab AS v ON v.label_id = sl.label
-        GROUP BY sl.valid_labels
-    )
-    WHERE bit_count(mask) >= $min_labels
-    GROUP BY mask
+--
+-- How: CP as in `cp_matrix` (label_set_counts() of queries/_label_sets.sql).
+WITH mask_counts AS (
+    SELECT mask, responses FROM label_set_counts($min_labels, $passed_only)
 ),
 pairs AS (
     SELECT
@@ -53,8 +26,8 @@ pairs AS (
         a.bit AS a_bit,
         b.bit AS b_bit,
         coalesce(sum(mc.responses), 0)::BIGINT AS n_ab
-    FROM vocab AS a
-    CROSS JOIN vocab AS b
+    FROM label_bits AS a
+    CROSS JOIN label_bits AS b
     LEFT JOIN mask_counts AS mc
         ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
     GROUP BY a.label_id, b.label_id, a.bit, b.bit
