@@ -183,7 +183,8 @@ def simulate_crowd(lake_root: Path | str, responses: int = 448, seed: int = 0) -
     labels = [lb.label_id for lb in load_labels(lake)]
     rows = crowd_rows(load_cues(lake), labels, responses, seed, _object_dims(lake))
     path = lake.survey_dir / "simulated" / f"crowd-seed{seed}-n{responses}.csv"
-    new = [r for r in rows if r["response_id"] not in _existing_response_ids(lake)]
+    existing = _existing_response_ids(lake)  # read once, not once per row
+    new = [r for r in rows if r["response_id"] not in existing]
     accepted, batch_id = 0, None
     if new:
         write_csv(new, path)
