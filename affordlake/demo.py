@@ -87,15 +87,13 @@ def _print_queries(lake: Path, reports: Path) -> None:
     import pyarrow.compute as pc
 
     from affordlake.queries.catalog import list_queries
-    from affordlake.queries.connection import connect
     from affordlake.queries.output import format_text, to_wide
-    from affordlake.queries.report import write_report
-    from affordlake.queries.runner import run_query
+    from affordlake.queries.report import run_all, write_report
 
-    write_report(lake, reports)
-    con = connect(lake)
+    results = run_all(lake)
+    write_report(lake, reports, results=results)
     for query in list_queries():
-        table = run_query(lake, query.name, con=con)
+        table = results[query.name]
         print(f"\n== {query.name}: {query.summary} ({table.num_rows} rows)")
         if query.matrix_value:
             table = to_wide(table.select(["a", "b", query.matrix_value]), query.matrix_value)
