@@ -8,6 +8,9 @@
 --   passed the quality checks (all of them when passed_only is false) whose
 --   set has at least min_labels labels of the vocabulary; labels outside it
 --   are ignored.
+-- label_pair_counts(min_labels, passed_only) (table macro): for every ordered
+--   pair (a, b) of labels, n_ab = how many of those responses list both (the
+--   diagonal: how many list a), with a_bit and b_bit for ordering.
 --
 -- How: one GROUP BY over responses.valid_labels (each response's label set,
 -- the same set as its response_labels rows) gives the few distinct sets (at
@@ -45,3 +48,16 @@ SELECT mask, sum(responses)::BIGINT AS responses
 FROM masks
 WHERE bit_count(mask) >= min_labels
 GROUP BY mask;
+
+CREATE MACRO label_pair_counts(min_labels, passed_only) AS TABLE
+SELECT
+    a.label_id AS a,
+    b.label_id AS b,
+    a.bit AS a_bit,
+    b.bit AS b_bit,
+    coalesce(sum(mc.responses), 0)::BIGINT AS n_ab
+FROM label_bits AS a
+CROSS JOIN label_bits AS b
+LEFT JOIN label_set_counts(min_labels, passed_only) AS mc
+    ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
+GROUP BY a.label_id, b.label_id, a.bit, b.bit;

@@ -11,19 +11,9 @@
 -- @param passed_only BOOLEAN = true : only responses that passed the quality checks
 -- @matrix value
 --
--- How: label_bits and label_set_counts() (queries/_label_sets.sql, created by
--- connect()) give the few distinct label sets of the counted responses as
--- bitmasks with their counts; a pair (a, b) sums the sets holding both bits.
-WITH mask_counts AS (
-    SELECT mask, responses FROM label_set_counts($min_labels, $passed_only)
-)
-SELECT
-    a.label_id AS a,
-    b.label_id AS b,
-    coalesce(sum(mc.responses), 0)::BIGINT AS value
-FROM label_bits AS a
-CROSS JOIN label_bits AS b
-LEFT JOIN mask_counts AS mc
-    ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
-GROUP BY a.label_id, b.label_id, a.bit, b.bit
-ORDER BY a.bit, b.bit
+-- How: label_pair_counts() (queries/_label_sets.sql, created by connect())
+-- groups the few distinct label sets of the counted responses as bitmasks and
+-- sums, for a pair (a, b), the sets holding both bits.
+SELECT a, b, n_ab AS value
+FROM label_pair_counts($min_labels, $passed_only)
+ORDER BY a_bit, b_bit

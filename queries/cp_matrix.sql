@@ -14,23 +14,10 @@
 -- @param passed_only BOOLEAN = true : only responses that passed the quality checks
 -- @matrix value
 --
--- How: as `cooccurrence` (label_set_counts() of queries/_label_sets.sql), then
+-- How: as `cooccurrence` (label_pair_counts() of queries/_label_sets.sql), then
 -- one division.
-WITH mask_counts AS (
-    SELECT mask, responses FROM label_set_counts($min_labels, $passed_only)
-),
-pairs AS (
-    SELECT
-        a.label_id AS a,
-        b.label_id AS b,
-        a.bit AS a_bit,
-        b.bit AS b_bit,
-        coalesce(sum(mc.responses), 0)::BIGINT AS n_ab
-    FROM label_bits AS a
-    CROSS JOIN label_bits AS b
-    LEFT JOIN mask_counts AS mc
-        ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
-    GROUP BY a.label_id, b.label_id, a.bit, b.bit
+WITH pairs AS (
+    SELECT a, b, a_bit, b_bit, n_ab FROM label_pair_counts($min_labels, $passed_only)
 )
 SELECT
     p.a,

@@ -15,22 +15,9 @@
 -- @param min_labels INTEGER = 2 : only responses with at least this many valid labels
 -- @param passed_only BOOLEAN = true : only responses that passed the quality checks
 --
--- How: CP as in `cp_matrix` (label_set_counts() of queries/_label_sets.sql).
-WITH mask_counts AS (
-    SELECT mask, responses FROM label_set_counts($min_labels, $passed_only)
-),
-pairs AS (
-    SELECT
-        a.label_id AS a,
-        b.label_id AS b,
-        a.bit AS a_bit,
-        b.bit AS b_bit,
-        coalesce(sum(mc.responses), 0)::BIGINT AS n_ab
-    FROM label_bits AS a
-    CROSS JOIN label_bits AS b
-    LEFT JOIN mask_counts AS mc
-        ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
-    GROUP BY a.label_id, b.label_id, a.bit, b.bit
+-- How: CP as in `cp_matrix` (label_pair_counts() of queries/_label_sets.sql).
+WITH pairs AS (
+    SELECT a, b, a_bit, b_bit, n_ab FROM label_pair_counts($min_labels, $passed_only)
 ),
 cp AS (
     -- cp = CP(a, b) = P(a | b); 0 where b was used by nobody.

@@ -14,21 +14,12 @@
 -- @param min_labels INTEGER = 0 : only responses with at least this many valid labels
 --
 -- How: one GROUP BY folds each response's labels into a bitmask (bit i = the
--- label's rank in label_order); label_<id> is bit i of it, with i read from a
+-- label's rank in label_order: label_bits of queries/_label_sets.sql); label_<id> is bit i of it, with i read from a
 -- one-row pivot of the vocabulary (so no per-label aggregate over 2 rows per
 -- response).
-WITH vocab AS (
-    SELECT
-        label_id,
-        CASE
-            WHEN count(*) OVER () > 127 THEN error('training_set: more than 127 labels')
-            ELSE (row_number() OVER (ORDER BY label_order, label_id) - 1)::INTEGER
-        END AS bit
-    FROM labels
-),
-bits AS (
+WITH bits AS (
     -- one row, one column <label>_bit per label, holding the label's bit
-    PIVOT (SELECT label_id, bit FROM vocab) ON label_id IN valid_label USING first(bit) AS bit
+    PIVOT (SELECT label_id, bit FROM label_bits) ON label_id IN valid_label USING first(bit) AS bit
 ),
 included AS (
     SELECT response_id, episode_id, participant_id, source, canonical_label
@@ -39,7 +30,7 @@ included AS (
 masks AS (
     SELECT rl.response_id, bit_or(1::HUGEINT << v.bit) AS mask
     FROM response_labels AS rl
-    JOIN vocab AS v ON v.label_id = rl.label
+    JOIN label_bits AS v ON v.label_id = rl.label
     GROUP BY rl.response_id
 )
 SELECT
