@@ -30,6 +30,10 @@ REST_POSE = (0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785)
 # Where the arm waits while the world is built: swung aside (joint 1 at -90 deg).
 PARK_POSE = (-1.5708, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785)
 ARM_FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # N m, the URDF's limits
+# The per-step call arguments, as the lists PyBullet takes.
+_REST = list(REST_POSE)
+_COMMANDED_JOINTS = [*ARM_JOINTS, *FINGER_JOINTS]
+_COMMAND_FORCES = [*ARM_FORCES, 20.0, 20.0]
 
 
 @dataclass
@@ -40,6 +44,12 @@ class Robot:
     body: int
     lower: np.ndarray
     upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        # IK and motor commands run every 1/240 s step: build their lists once.
+        self._ik_lower = [float(v) for v in self.lower]
+        self._ik_upper = [float(v) for v in self.upper]
+        self._ik_ranges = [float(v) for v in self.upper - self.lower]
 
     @classmethod
     def load(cls, client: int) -> Robot:
@@ -67,10 +77,10 @@ class Robot:
             EE_LINK,
             list(map(float, position)),
             EE_QUAT,
-            lowerLimits=list(self.lower),
-            upperLimits=list(self.upper),
-            jointRanges=list(self.upper - self.lower),
-            restPoses=list(REST_POSE),
+            lowerLimits=self._ik_lower,
+            upperLimits=self._ik_upper,
+            jointRanges=self._ik_ranges,
+            restPoses=_REST,
             maxNumIterations=20,
             residualThreshold=1e-4,
             physicsClientId=self.client,
@@ -93,10 +103,10 @@ class Robot:
 
         p.setJointMotorControlArray(
             self.body,
-            list(ARM_JOINTS) + list(FINGER_JOINTS),
+            _COMMANDED_JOINTS,
             p.POSITION_CONTROL,
             targetPositions=[float(v) for v in q] + [FINGER_OPEN, FINGER_OPEN],
-            forces=list(ARM_FORCES) + [20.0, 20.0],
+            forces=_COMMAND_FORCES,
             physicsClientId=self.client,
         )
 
