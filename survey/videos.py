@@ -28,8 +28,3 @@ def video_catalog(lake: Lake) -> dict[str, Path]:
             continue
         out[path.stem] = path.resolve()
     return out
-
-
-def episode_objects(lake: Lake) -> dict[str, str]:
-    """episode_id -> object_id, from the folder the video sits in."""
-    return {eid: path.parent.name for eid, path in video_catalog(lake).items()}
