@@ -81,6 +81,20 @@ def read_table(lake: Lake, table: str, columns: list[str] | None = None) -> pa.T
     return pa.concat_tables(parts)
 
 
+def lake_state(lake: Lake) -> dict:
+    """The table state a derived artifact (model, report, release) records.
+
+    ``{"snapshot_id": N, "tables": {table: rows}}``: ``snapshot_id`` names the
+    commit the reader saw, so the artifact can say where it came from and be
+    rebuilt from the same state.
+    """
+    manifest = load_manifest(lake)
+    return {
+        "snapshot_id": int(manifest["commit"]),
+        "tables": {name: int(manifest["tables"].get(name, {}).get("rows", 0)) for name in TABLES},
+    }
+
+
 def conform(table: str, data: pa.Table) -> pa.Table:
     """``data`` with exactly the table's columns, order and types (or a one-line error)."""
     spec = table_schema(table)
