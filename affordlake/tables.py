@@ -1,14 +1,17 @@
-"""The lake's Parquet tables and their one commit point.
+"""The lake's tables, stored as a DuckLake: snapshots, multi-table commits, time travel.
 
-Each table is a set of Parquet part files under ``LAKE/tables/<table>/``. Which
-files are live is said by one manifest, ``LAKE/meta/tables.json``; replacing
-that file (temp file + rename) is the only commit point. So a batch that adds
-rows to several tables (responses, their labels, participants, rejects) lands
-whole or not at all: a crash before the rename leaves unreferenced part files,
-which the next commit deletes, and readers never see them.
+Every table of ``schemas/`` is a DuckLake table in the catalog's ``main``
+schema (``affordlake.catalog``); its data files are zstd Parquet under
+``LAKE/tables/main/<table>/``, and small writes are inlined in the catalog
+until ``affordlake lake compact``. One ``commit`` is one DuckLake transaction,
+so a batch that lands in several tables (responses, their labels,
+participants, rejects, the batch record) lands whole or not at all, and every
+commit is a snapshot a reader can go back to. Each table's comment carries its
+``schema_version``, checked on every read and write.
 
 Readers: ``read_table`` here, ``affordlake.queries.connection.connect`` for
-DuckDB. Any Parquet reader can read the files listed in the manifest.
+DuckDB (one snapshot for every table), or plain DuckDB with ``ATTACH
+'ducklake:sqlite:LAKE/meta/catalog.sqlite'`` (README).
 """
 
 from __future__ import annotations
@@ -16,83 +19,19 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
-import uuid
+import re
 from collections.abc import Iterator, Mapping
-from pathlib import Path
 
+import duckdb
 import pyarrow as pa
-import pyarrow.parquet as pq
 
-from affordlake import __version__
-from affordlake.atomic import atomic_path, write_text
+from affordlake import __version__, catalog
+from affordlake.atomic import write_text
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES, table_schema
 
-MANIFEST_FORMAT = 1
-# DuckDB's own row-group size: readers scan a file's row groups in parallel, and
-# pyarrow's default (1Mi rows) would leave a 1M-row table to one thread.
-ROW_GROUP_ROWS = 122_880
-
-
-def _manifest_path(lake: Lake) -> Path:
-    return lake.meta_dir / "tables.json"
-
-
-def load_manifest(lake: Lake) -> dict:
-    path = _manifest_path(lake)
-    if not path.exists():
-        return {"format": MANIFEST_FORMAT, "commit": 0, "tables": {}, "retired": []}
-    try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise AffordlakeError(f"{path}: not valid JSON ({exc})") from exc
-    if manifest.get("format") != MANIFEST_FORMAT:
-        raise AffordlakeError(f"{path}: unknown manifest format {manifest.get('format')!r}")
-    return manifest
-
-
-def table_files(lake: Lake, table: str) -> list[Path]:
-    """The live Parquet files of ``table`` (empty when it has none yet)."""
-    spec = table_schema(table)
-    entry = load_manifest(lake)["tables"].get(table, {})
-    found = entry.get("schema_version", spec.version)
-    if entry.get("files") and found != spec.version:
-        raise AffordlakeError(
-            f"{lake.root}: table {table} has schema_version {found}, this affordlake reads"
-            f" {spec.version} (docs/data-dictionary.md); rebuild it (re-ingest) or use the"
-            " affordlake version that wrote it"
-        )
-    return [lake.root / rel for rel in entry.get("files", [])]
-
-
-def table_rows(lake: Lake, table: str) -> int:
-    return int(load_manifest(lake)["tables"].get(table, {}).get("rows", 0))
-
-
-def read_table(lake: Lake, table: str, columns: list[str] | None = None) -> pa.Table:
-    """The whole table as Arrow, with the schema of ``schemas/`` even when empty."""
-    spec = table_schema(table)
-    files = table_files(lake, table)
-    if not files:
-        empty = spec.empty()
-        return empty.select(columns) if columns else empty
-    parts = [pq.read_table(f, columns=columns) for f in files]
-    return pa.concat_tables(parts)
-
-
-def lake_state(lake: Lake) -> dict:
-    """The table state a derived artifact (model, report, release) records.
-
-    ``{"snapshot_id": N, "tables": {table: rows}}``: ``snapshot_id`` names the
-    commit the reader saw, so the artifact can say where it came from and be
-    rebuilt from the same state.
-    """
-    manifest = load_manifest(lake)
-    return {
-        "snapshot_id": int(manifest["commit"]),
-        "tables": {name: int(manifest["tables"].get(name, {}).get("rows", 0)) for name in TABLES},
-    }
+COMMENT = re.compile(r"^schema_version=(\d+)")
 
 
 def conform(table: str, data: pa.Table) -> pa.Table:
@@ -110,11 +49,13 @@ def conform(table: str, data: pa.Table) -> pa.Table:
 
 @contextlib.contextmanager
 def lake_lock(lake: Lake, name: str = "tables") -> Iterator[None]:
-    """An exclusive lock on one activity of a lake, across processes (``meta/.NAME.lock``).
+    """An exclusive lock on one activity of a lake, across local processes (``meta/.NAME.lock``).
 
-    ``commit`` takes the ``tables`` lock for its own write; an ingest takes the
-    ``ingest`` lock around its read-judge-commit, so two ingests cannot both
-    accept the same response.
+    ``commit`` takes the ``tables`` lock for its own write (SQLite answers a
+    second committer "database is locked"); an ingest takes the ``ingest`` lock
+    around its read-judge-commit, so two ingests cannot both accept the same
+    response. With a PostgreSQL catalog on many machines the lock covers one
+    machine; DuckLake's conflict checks cover the rest (docs/lake.md).
     """
     lake.meta_dir.mkdir(parents=True, exist_ok=True)
     with open(lake.meta_dir / f".{name}.lock", "w") as lock:
@@ -125,20 +66,190 @@ def lake_lock(lake: Lake, name: str = "tables") -> Iterator[None]:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
-def _write_part(lake: Lake, table: str, data: pa.Table, commit: int) -> str:
+def table_versions(
+    con: duckdb.DuckDBPyConnection, db: str, snapshot: int | None = None
+) -> dict[str, int | None]:
+    """Each table of the catalog (at ``snapshot``, default latest) with its comment's schema_version.
+
+    Read from the DuckLake spec's own tables (``ducklake_table``, ``ducklake_tag``)
+    of the attached catalog: listing ``duckdb_tables()`` would visit every lake
+    this process has attached.
+    """
+    live = "{0}.begin_snapshot <= ? AND ({0}.end_snapshot IS NULL OR {0}.end_snapshot > ?)"
+    at = snapshot if snapshot is not None else 2**62
+    rows = con.execute(
+        f"SELECT t.table_name, g.value FROM __ducklake_metadata_{db}.ducklake_table t"
+        f" JOIN __ducklake_metadata_{db}.ducklake_schema s USING (schema_id)"
+        f" LEFT JOIN __ducklake_metadata_{db}.ducklake_tag g"
+        f"   ON g.object_id = t.table_id AND g.key = 'comment' AND {live.format('g')}"
+        f" WHERE s.schema_name = 'main' AND {live.format('t')}",
+        [at, at, at, at],
+    ).fetchall()
+    found = {}
+    for name, comment in rows:
+        match = COMMENT.match(comment or "")
+        found[name] = int(match.group(1)) if match else None
+    return found
+
+
+def check_versions(
+    lake: Lake, con: duckdb.DuckDBPyConnection, db: str, found: dict | None = None
+) -> None:
+    """One line naming the first table of another schema_version than ``schemas/``."""
+    for name, found in (found if found is not None else table_versions(con, db)).items():
+        if name in TABLES and found != TABLES[name].version:
+            raise AffordlakeError(
+                f"{lake.root}: table {name} has schema_version {found}, this affordlake reads"
+                f" {TABLES[name].version} (docs/data-dictionary.md); rebuild it (re-ingest) or"
+                " use the affordlake version that wrote it"
+            )
+
+
+@contextlib.contextmanager
+def _reading(lake: Lake) -> Iterator[tuple[duckdb.DuckDBPyConnection, str | None]]:
+    db = catalog.attach(lake, create=False)
+    with catalog.cursor() as con:
+        yield con, db
+
+
+def read_table(lake: Lake, table: str, columns: list[str] | None = None) -> pa.Table:
+    """The whole table as Arrow, with the schema of ``schemas/`` even when empty."""
     spec = table_schema(table)
-    data = conform(table, data).replace_schema_metadata(
-        {"table": table, "schema_version": str(spec.version), "software_version": __version__}
-    )
-    target = lake.table_dir(table) / f"part-{commit:06d}-{uuid.uuid4().hex[:12]}.parquet"
-    with atomic_path(target) as tmp:
-        pq.write_table(data, tmp, compression="zstd", row_group_size=ROW_GROUP_ROWS)
-    return lake.relative(target)
+    with _reading(lake) as (con, db):
+        versions = table_versions(con, db) if db is not None else {}
+        if table not in versions:
+            empty = spec.empty()
+            return empty.select(columns) if columns else empty
+        check_versions(lake, con, db, versions)
+        names = ", ".join(f'"{c}"' for c in (columns or spec.columns))
+        data = con.execute(f"SELECT {names} FROM {db}.main.{table}").to_arrow_table()
+    target = pa.schema([spec.schema.field(c) for c in (columns or spec.columns)])
+    return data.cast(target)
 
 
-def _publish(lake: Lake, manifest: dict) -> None:
-    """The commit point: after this rename the new files are the table."""
-    write_text(_manifest_path(lake), json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+_STATES: dict[tuple[str, int], dict] = {}  # (catalog alias, snapshot) -> state: immutable
+
+
+def _state(con: duckdb.DuckDBPyConnection, db: str) -> dict:
+    snapshot = int(con.execute(f"SELECT id FROM ducklake_current_snapshot('{db}')").fetchone()[0])
+    if (db, snapshot) not in _STATES:
+        present = [name for name in TABLES if name in table_versions(con, db, snapshot)]
+        counts = dict.fromkeys(TABLES, 0)
+        if present:
+            sql = ", ".join(f"(SELECT count(*) FROM {db}.main.{name})" for name in present)
+            counts |= dict(zip(present, con.execute(f"SELECT {sql}").fetchone(), strict=True))
+        _STATES[(db, snapshot)] = {"snapshot_id": snapshot, "tables": counts}
+    return _STATES[(db, snapshot)]
+
+
+def lake_state(lake: Lake) -> dict:
+    """The table state a derived artifact (model, report, release) records.
+
+    ``{"snapshot_id": N, "tables": {table: rows}, "catalog": ...}``: the
+    DuckLake snapshot the reader saw (``connect(lake, snapshot=N)`` and
+    ``affordlake sql --snapshot N`` read it again) and each table's rows in it.
+    """
+    with _reading(lake) as (con, db):
+        if db is None:
+            state = {"snapshot_id": 0, "tables": dict.fromkeys(TABLES, 0)}
+
+        else:
+            con.execute("BEGIN")
+            try:
+                found = _state(con, db)
+                state = {"snapshot_id": found["snapshot_id"], "tables": dict(found["tables"])}
+            finally:
+                con.execute("ROLLBACK")
+    return state | {"catalog": catalog.catalog_of(lake).describe()}
+
+
+def table_rows(lake: Lake, table: str) -> int:
+    table_schema(table)
+    return lake_state(lake)["tables"][table]
+
+
+def _comment(table: str) -> str:
+    spec = table_schema(table)
+    return f"schema_version={spec.version}; {spec.description}"
+
+
+def _create(con: duckdb.DuckDBPyConnection, db: str, table: str) -> None:
+    con.register("_affordlake_empty", table_schema(table).empty())
+    try:
+        con.execute(f"CREATE TABLE {db}.main.{table} AS SELECT * FROM _affordlake_empty")
+    finally:
+        con.unregister("_affordlake_empty")
+    con.execute(f"COMMENT ON TABLE {db}.main.{table} IS {catalog._sql_string(_comment(table))}")
+
+
+def _write(
+    lake: Lake,
+    con: duckdb.DuckDBPyConnection,
+    db: str,
+    append: Mapping[str, pa.Table],
+    replace: Mapping[str, pa.Table],
+) -> tuple[int, dict[str, int]]:
+    """The batch as one DuckLake transaction; returns its snapshot id and the written tables' rows."""
+    versions = table_versions(con, db)  # outside: the catalog is busy inside the transaction
+    con.execute("BEGIN")
+    try:
+        for name in TABLES:
+            if name not in versions:
+                _create(con, db, name)
+        for name in replace:
+            if versions.get(name, TABLES[name].version) != TABLES[name].version:
+                # a table of another schema version is rebuilt, not emptied
+                con.execute(f"DROP TABLE {db}.main.{name}")
+                _create(con, db, name)
+            else:
+                con.execute(f"DELETE FROM {db}.main.{name}")
+        for name in append:
+            found = versions.get(name, TABLES[name].version)
+            if found != TABLES[name].version:
+                raise AffordlakeError(
+                    f"{lake.root}: table {name} has schema_version {found};"
+                    f" rows of version {TABLES[name].version} cannot be added to it"
+                    " (rebuild the table)"
+                )
+        for name, data in (*replace.items(), *append.items()):
+            if not data.num_rows:
+                continue
+            _insert(con, db, name, data)
+        rows = {name: data.num_rows for name, data in replace.items()}
+        if append:
+            sql = ", ".join(f"(SELECT count(*) FROM {db}.main.{name})" for name in append)
+            rows |= dict(zip(append, con.execute(f"SELECT {sql}").fetchone(), strict=True))
+        con.execute(
+            f"CALL ducklake_set_commit_message('{db}', 'affordlake {__version__}',"
+            f" {catalog._sql_string(_message(append, replace))})"
+        )
+        _publish(con)
+    except BaseException:
+        with contextlib.suppress(duckdb.Error):
+            con.execute("ROLLBACK")
+        raise
+    snapshot = con.execute(f"FROM ducklake_last_committed_snapshot('{db}')").fetchone()[0]
+    return int(snapshot), rows
+
+
+def _insert(con: duckdb.DuckDBPyConnection, db: str, table: str, data: pa.Table) -> None:
+    """Rows into one table of the open transaction (DuckLake writes their Parquet file now)."""
+    con.register("_affordlake_rows", data)
+    try:
+        con.execute(f"INSERT INTO {db}.main.{table} SELECT * FROM _affordlake_rows")
+    finally:
+        con.unregister("_affordlake_rows")
+
+
+def _publish(con: duckdb.DuckDBPyConnection) -> None:
+    """The commit point: DuckLake writes the new snapshot into the catalog in one transaction."""
+    con.execute("COMMIT")
+
+
+def _message(append: Mapping[str, pa.Table], replace: Mapping[str, pa.Table]) -> str:
+    parts = [f"replace {k} ({v.num_rows})" for k, v in replace.items()]
+    parts += [f"append {k} ({v.num_rows})" for k, v in append.items()]
+    return ", ".join(parts)
 
 
 def commit(
@@ -147,80 +258,64 @@ def commit(
     append: Mapping[str, pa.Table] | None = None,
     replace: Mapping[str, pa.Table] | None = None,
 ) -> int:
-    """Add rows to (``append``) or replace (``replace``) several tables in one atomic step.
+    """Add rows to (``append``) or replace (``replace``) several tables in one DuckLake transaction.
 
-    Returns the new commit number. Empty appends are skipped; a replace with an
-    empty table empties it.
+    Returns the new snapshot id (the current one when there is nothing to
+    write). Empty appends are skipped; a replace with an empty table empties
+    it. A commit that meets another process's ("database is locked", a
+    DuckLake conflict) is rolled back whole and retried for up to
+    ``catalog.RETRY_SECONDS``, then fails naming the cause.
     """
-    append = {k: v for k, v in (append or {}).items() if v.num_rows}
-    replace = dict(replace or {})
-    for name in (*append, *replace):
-        table_schema(name)
+    append = {k: conform(k, v) for k, v in (append or {}).items() if v.num_rows}
+    replace = {k: conform(k, v) for k, v in (replace or {}).items()}
     with lake_lock(lake):
-        manifest = load_manifest(lake)
-        number = manifest["commit"] + 1
-        tables = {k: dict(v) for k, v in manifest["tables"].items()}
-        retired: list[str] = []
-        for name, data in replace.items():
-            old = tables.get(name, {}).get("files", [])
-            retired += old
-            files = [_write_part(lake, name, data, number)] if data.num_rows else []
-            tables[name] = {"files": files, "rows": data.num_rows}
-        for name, data in append.items():
-            entry = tables.setdefault(name, {"files": [], "rows": 0})
-            version = table_schema(name).version
-            if entry["files"] and entry.get("schema_version", version) != version:
-                raise AffordlakeError(
-                    f"{lake.root}: table {name} has schema_version {entry['schema_version']};"
-                    f" rows of version {version} cannot be added to it (rebuild the table)"
-                )
-            entry["files"] = [*entry["files"], _write_part(lake, name, data, number)]
-            entry["rows"] = entry["rows"] + data.num_rows
-        for name in (*replace, *append):  # the tables written now; others keep theirs
-            tables[name]["schema_version"] = table_schema(name).version
-        previous_retired = manifest.get("retired", [])
-        new_manifest = {
-            "format": MANIFEST_FORMAT,
-            "commit": number,
-            "tables": tables,
-            "retired": retired,
-        }
-        _publish(lake, new_manifest)
-        # Files retired one commit ago are no longer read by anyone who
-        # started after that commit; orphans of crashed commits never were.
-        _collect_garbage(lake, new_manifest, keep=set(retired) - set(previous_retired))
-        write_info(lake, new_manifest)
+        db = catalog.attach(lake, create=True)
+        attempt = 0
+        waited = 0.0
+        while True:
+            with catalog.cursor() as con:
+                try:
+                    if not append and not replace:
+                        number = con.execute(
+                            f"SELECT id FROM ducklake_current_snapshot('{db}')"
+                        ).fetchone()[0]
+                        return int(number)
+                    number, rows = _write(lake, con, db, append, replace)
+                    break
+                except duckdb.Error as exc:
+                    attempt += 1
+                    if not catalog.retryable(exc) or waited > catalog.RETRY_SECONDS:
+                        raise AffordlakeError(
+                            f"{lake.root}: commit failed, nothing was written"
+                            f" ({' '.join(str(exc).split())[:300]})"
+                        ) from exc
+                    waited += catalog.backoff(attempt)
+        write_info(lake, number, rows)
     return number
 
 
-def _collect_garbage(lake: Lake, manifest: dict, keep: set[str]) -> None:
-    live = {f for entry in manifest["tables"].values() for f in entry["files"]} | keep
-    for name in TABLES:
-        folder = lake.table_dir(name)
-        if not folder.is_dir():
-            continue
-        for path in folder.iterdir():
-            if path.suffix == ".parquet" and lake.relative(path) not in live:
-                path.unlink(missing_ok=True)
+def write_info(lake: Lake, snapshot: int, rows: Mapping[str, int]) -> None:
+    """``meta/info.json``: what the lake holds, in the manner of LeRobot's info.json.
 
-
-def write_info(lake: Lake, manifest: dict | None = None) -> None:
-    """``meta/info.json``: what the lake holds, in the manner of LeRobot's info.json."""
-    manifest = manifest or load_manifest(lake)
+    Updated by each commit with the rows of the tables it wrote (a summary for
+    people; ``lake_state`` is the authority).
+    """
     info_path = lake.info_path
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
+    known = info.get("tables", {})
     info.update(
         {
             "codebase_version": __version__,
             "layout": {
                 "episode_mcap": "episodes/{object_id}/{episode_id}.mcap",
                 "episode_video": "videos/{object_id}/{episode_id}.mp4",
-                "tables": "tables/{table}/part-*.parquet (live files listed in meta/tables.json)",
+                "tables": "DuckLake: catalog meta/catalog.sqlite, data tables/main/{table}/*.parquet",
             },
+            "snapshot_id": snapshot,
             "tables": {
                 name: {
                     "schema_version": table_schema(name).version,
-                    "rows": manifest["tables"].get(name, {}).get("rows", 0),
+                    "rows": int(rows.get(name, known.get(name, {}).get("rows", 0))),
                 }
                 for name in TABLES
             },

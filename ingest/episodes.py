@@ -254,7 +254,7 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
             old_errors.get(r["path"]) != r for r in error_rows
         ):
             replace["ingest_errors"] = pa.Table.from_pylist(error_rows, schema=INGEST_ERRORS.schema)
-        if tables.table_rows(lake, "labels") == 0 and not tables.table_files(lake, "labels"):
+        if tables.table_rows(lake, "labels") == 0:
             replace["labels"] = default_labels_table()
         if append or replace:
             tables.commit(lake, append=append, replace=replace)

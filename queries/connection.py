@@ -1,5 +1,10 @@
 """A DuckDB connection with one view per lake table, named as in ``schemas/``.
 
+Every view reads the same DuckLake snapshot (the latest, or ``snapshot=N``), so
+a reader never mixes the tables of two commits. The connection is a cursor of
+the process's DuckDB (``affordlake.catalog.engine``), its views, type and
+macros temporary: private to it, gone when it closes.
+
 Besides the views it declares what the queries share:
 - ``valid_label``: an ENUM of the lake's label ids in ``label_order``. Queries
   that need one column per label (``training_set``) pivot on it, so the
@@ -11,14 +16,18 @@ Besides the views it declares what the queries share:
 
 from __future__ import annotations
 
+import contextlib
+import re
 from importlib import resources
 from pathlib import Path
 
 import duckdb
 
+from affordlake import catalog
+from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES
-from affordlake.tables import table_files
+from affordlake.tables import check_versions, table_versions
 
 LABEL_TYPE = "valid_label"
 SHARED_SQL = "_label_sets.sql"
@@ -34,40 +43,84 @@ def freeform_label(text: str | None) -> str | None:
     return found.label if found else None
 
 
-def _sql_string(value: str) -> str:
-    return "'" + value.replace("'", "''") + "'"
+def _temporary(sql: str) -> str:
+    """The shared SQL's views, macros and types as TEMP objects, private to one connection."""
+    return re.sub(r"\bCREATE\s+(OR\s+REPLACE\s+)?(VIEW|MACRO|TYPE)\b", r"CREATE \1TEMP \2", sql)
 
 
-def connect(lake: Lake | Path | str, threads: int | None = None) -> duckdb.DuckDBPyConnection:
-    """An in-memory DuckDB whose views read the lake's live Parquet files.
+def _snapshot(con: duckdb.DuckDBPyConnection, db: str, lake: Lake, snapshot: int | None) -> int:
+    current = con.execute(f"SELECT id FROM ducklake_current_snapshot('{db}')").fetchone()[0]
+    if snapshot is None:
+        return int(current)
+    found = con.execute(
+        f"SELECT count(*) FROM {db}.snapshots() WHERE snapshot_id = ?", [int(snapshot)]
+    ).fetchone()[0]
+    if not found:
+        raise AffordlakeError(
+            f"{lake.root}: no snapshot {snapshot} (latest {current}; expired ones are gone:"
+            " `affordlake lake snapshots` lists them)"
+        )
+    return int(snapshot)
 
-    A table with no rows yet is still a view, with its full schema, so every
-    query runs on a fresh lake.
+
+def connect(
+    lake: Lake | Path | str, threads: int | None = None, snapshot: int | None = None
+) -> duckdb.DuckDBPyConnection:
+    """A DuckDB connection whose views read one snapshot of the lake (latest, or ``snapshot``).
+
+    A table with no rows yet (or none at that snapshot) is still a view, with
+    its full schema, so every query runs on a fresh lake. ``threads`` sets the
+    process's DuckDB threads.
     """
     lake = lake if isinstance(lake, Lake) else Lake(Path(lake))
-    con = duckdb.connect(":memory:")
+    db = catalog.attach(lake, create=False)
+    if db is None and snapshot not in (None, 0):
+        raise AffordlakeError(f"{lake.root}: no snapshot {snapshot} (the lake has no tables yet)")
+    con = catalog.engine().cursor()
     if threads:
         con.execute(f"SET threads = {int(threads)}")
+    present: dict[str, int | None] = {}
+    if db is not None:
+        con.execute("BEGIN")
+        try:
+            version = _snapshot(con, db, lake, snapshot)
+            present = table_versions(con, db, version)
+            if snapshot is None:
+                check_versions(lake, con, db, present)
+        finally:
+            con.execute("COMMIT")
     for name, spec in TABLES.items():
-        files = table_files(lake, name)
-        if files:
-            listing = ", ".join(_sql_string(str(f)) for f in files)
-            con.execute(f"CREATE VIEW {name} AS SELECT * FROM read_parquet([{listing}])")
-        else:
-            con.register(f"_empty_{name}", spec.empty())
-            con.execute(f"CREATE VIEW {name} AS SELECT * FROM _empty_{name}")
+        if name in present:
+            try:
+                con.execute(
+                    f"CREATE TEMP VIEW {name} AS"
+                    f" SELECT * FROM {db}.main.{name} AT (VERSION => {version})"
+                )
+                continue
+            except duckdb.CatalogException:  # created after that snapshot
+                pass
+        con.register(f"_empty_{name}", spec.empty())
+        con.execute(f"CREATE TEMP VIEW {name} AS SELECT * FROM _empty_{name}")
     con.execute(
-        f"CREATE TYPE {LABEL_TYPE} AS ENUM ("
+        f"CREATE TEMP TYPE {LABEL_TYPE} AS ENUM ("
         " SELECT label_id FROM labels WHERE label_id IS NOT NULL"
         " GROUP BY label_id ORDER BY min(label_order), label_id)"
     )
     # the pair queries' shared view and macro (label_bits, label_set_counts)
-    con.execute(resources.files("affordlake.queries").joinpath(SHARED_SQL).read_text("utf-8"))
-    con.create_function(
-        "freeform_label",
-        freeform_label,
-        [duckdb.sqltype("VARCHAR")],
-        duckdb.sqltype("VARCHAR"),
-        null_handling="special",
-    )
+    shared = resources.files("affordlake.queries").joinpath(SHARED_SQL).read_text("utf-8")
+    con.execute(_temporary(shared))
+    # a Python function lives in the database, not the connection: registered once
+    with catalog.cursor() as probe:
+        known = probe.execute(
+            "SELECT count(*) FROM duckdb_functions() WHERE function_name = 'freeform_label'"
+        ).fetchone()[0]
+    if not known:
+        with contextlib.suppress(duckdb.CatalogException):
+            catalog.engine().cursor().create_function(
+                "freeform_label",
+                freeform_label,
+                [duckdb.sqltype("VARCHAR")],
+                duckdb.sqltype("VARCHAR"),
+                null_handling="special",
+            )
     return con

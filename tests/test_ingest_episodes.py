@@ -37,16 +37,16 @@ def test_counts_match_the_files_and_rerun_adds_nothing(lake):
         len(files),
     )
     assert tables.table_rows(lake, "labels") == len(DEFAULT_LABELS)
-    manifest = tables.load_manifest(lake)
+    manifest = tables.lake_state(lake)
 
     again = ingest_episodes(lake.root)
     assert (again.added, again.replaced, again.unchanged) == (0, 0, len(files))
-    assert tables.load_manifest(lake) == manifest  # not even a new commit
+    assert tables.lake_state(lake) == manifest  # not even a new commit
     # Without the scan cache every file is hashed again, and still nothing is added.
     shutil.rmtree(lake.cache_dir / "episode-scan.json", ignore_errors=True)
     (lake.cache_dir / "episode-scan.json").unlink(missing_ok=True)
     assert ingest_episodes(lake.root).unchanged == len(files)
-    assert tables.load_manifest(lake) == manifest
+    assert tables.lake_state(lake) == manifest
 
 
 def test_rows_hold_the_metadata_and_derived_features(lake):
@@ -158,7 +158,7 @@ def test_crash_before_the_commit_leaves_tables_unchanged(lake, monkeypatch):
     files = episode_files(lake)
     files[0].unlink()
     ingest_episodes(lake.root)
-    before = tables.load_manifest(lake)
+    before = tables.lake_state(lake)
     shutil.copyfile(files[1], files[0])  # wrong name: an error row would be written too
 
     def crash(*_a, **_k):
@@ -168,5 +168,5 @@ def test_crash_before_the_commit_leaves_tables_unchanged(lake, monkeypatch):
     with pytest.raises(OSError):
         ingest_episodes(lake.root)
     monkeypatch.undo()
-    assert tables.load_manifest(lake) == before
+    assert tables.lake_state(lake) == before
     assert tables.table_rows(lake, "ingest_errors") == 0

@@ -88,7 +88,7 @@ def write_csv(path: Path, rows: list[dict], header: list[str] = HEADER) -> Path:
 
 
 def counts(lake: Lake) -> dict[str, int]:
-    return {t: tables.table_rows(lake, t) for t in tables.load_manifest(lake)["tables"]}
+    return {t: tables.table_rows(lake, t) for t in tables.lake_state(lake)["tables"]}
 
 
 def test_good_rows_land_in_every_table(lake, eps, tmp_path):
@@ -194,10 +194,10 @@ def test_in_the_wild_rows_may_lack_labels_and_nowhere_else(lake, eps, tmp_path):
 def test_rerun_of_the_same_content_is_a_no_op(lake, eps, tmp_path):
     path = write_csv(tmp_path / "r.csv", [good(eps, i) for i in range(3)])
     assert ingest_responses(lake.root, path).accepted == 3
-    manifest = tables.load_manifest(lake)
+    manifest = tables.lake_state(lake)
     again = ingest_responses(lake.root, path)
     assert again.already_ingested and (again.accepted, again.rejected) == (0, 0)
-    assert tables.load_manifest(lake) == manifest
+    assert tables.lake_state(lake) == manifest
     copy = tmp_path / "copy.csv"
     shutil.copyfile(path, copy)  # same content under another name: still the same batch
     assert ingest_responses(lake.root, copy).already_ingested
@@ -246,13 +246,13 @@ def test_line_numbers_survive_multiline_values_blank_lines_and_ragged_rows(lake,
 
 
 @pytest.mark.parametrize(
-    ("target", "after"), [("_publish", 0), ("_write_part", 1), ("_write_part", 3)]
+    ("target", "after"), [("_publish", 0), ("_insert", 1), ("_insert", 3)]
 )
 def test_crash_mid_batch_leaves_the_tables_unchanged(
     lake, eps, tmp_path, monkeypatch, target, after
 ):
     ingest_responses(lake.root, write_csv(tmp_path / "a.csv", [good(eps, 0)]))
-    before = tables.load_manifest(lake)
+    before = tables.lake_state(lake)
     real = getattr(tables, target)
     calls = []
 
@@ -267,7 +267,7 @@ def test_crash_mid_batch_leaves_the_tables_unchanged(
     with pytest.raises(OSError):
         ingest_responses(lake.root, write_csv(tmp_path / "b.csv", rows), allow_rejects=True)
     monkeypatch.undo()
-    assert tables.load_manifest(lake) == before
+    assert tables.lake_state(lake) == before
     assert tables.table_rows(lake, "responses") == 1
     # And the batch is not marked ingested: the rerun commits it.
     assert ingest_responses(lake.root, tmp_path / "b.csv", allow_rejects=True).accepted == 5

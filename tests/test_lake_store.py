@@ -41,7 +41,7 @@ def test_commit_appends_and_replaces(tmp_path):
 def test_crash_before_publish_leaves_tables_unchanged(tmp_path, monkeypatch):
     lake = Lake(tmp_path)
     tables.commit(lake, replace={"labels": _labels(4)})
-    before = tables.load_manifest(lake)
+    before = tables.lake_state(lake)
 
     def crash(*_args, **_kwargs):
         raise OSError("disk unplugged")
@@ -50,13 +50,10 @@ def test_crash_before_publish_leaves_tables_unchanged(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         tables.commit(lake, append={"labels": _labels(7), "response_labels": _empty_rl(3)})
     monkeypatch.undo()
-    assert tables.load_manifest(lake) == before
+    assert tables.lake_state(lake) == before
     assert tables.read_table(lake, "labels").num_rows == 4
-    # The next commit deletes the crashed commit's orphan part files.
-    tables.commit(lake, append={"labels": _labels(1)})
-    on_disk = sorted(p.name for p in lake.table_dir("labels").glob("*.parquet"))
-    assert len(on_disk) == 2
-    assert not list(lake.table_dir("response_labels").glob("*.parquet"))
+    assert tables.commit(lake, append={"labels": _labels(1)}) == before["snapshot_id"] + 1
+    assert tables.table_rows(lake, "response_labels") == 0
 
 
 def _empty_rl(n: int) -> pa.Table:
@@ -77,12 +74,18 @@ def test_atomic_files_get_ordinary_permissions(tmp_path):
     assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o666 & ~_UMASK != 0o600
 
 
+def _set_comment(lake: Lake, table: str, comment: str) -> None:
+    from affordlake import catalog
+
+    db = catalog.attach(lake, create=False)
+    with catalog.cursor() as con:
+        con.execute(f"COMMENT ON TABLE {db}.main.{table} IS '{comment}'")
+
+
 def test_a_table_of_another_schema_version_is_refused_in_one_line(tmp_path):
     lake = Lake(tmp_path)
     tables.commit(lake, replace={"labels": _labels(3)})
-    manifest = tables.load_manifest(lake)
-    manifest["tables"]["labels"]["schema_version"] = 0  # as an older affordlake wrote it
-    tables._publish(lake, manifest)
+    _set_comment(lake, "labels", "schema_version=0; as an older affordlake wrote it")
     with pytest.raises(AffordlakeError, match="table labels has schema_version 0, this affordlake"):
         connect(lake)
     with pytest.raises(AffordlakeError, match="rows of version 1 cannot be added"):
