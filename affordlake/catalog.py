@@ -175,7 +175,9 @@ def _check_sqlite_catalog(lake: Lake, catalog: Catalog) -> None:
     try:
         con = sqlite3.connect(f"file:{catalog.target}?mode=ro", uri=True)
         try:
-            row = con.execute("SELECT value FROM ducklake_metadata WHERE key = 'version'").fetchone()
+            row = con.execute(
+                "SELECT value FROM ducklake_metadata WHERE key = 'version'"
+            ).fetchone()
         finally:
             con.close()
     except sqlite3.Error as exc:
@@ -184,6 +186,16 @@ def _check_sqlite_catalog(lake: Lake, catalog: Catalog) -> None:
             f" {ENV_CATALOG} at the lake's catalog"
         ) from exc
     _check_version(catalog, row[0] if row else None)
+
+
+def _new_sqlite_catalog(path: Path) -> None:
+    """An empty SQLite file in WAL mode: readers (a notebook, the survey server) then never
+    block a writer's commit, nor a writer them. DuckLake fills it on ATTACH."""
+    con = sqlite3.connect(path)
+    try:
+        con.execute("PRAGMA journal_mode=WAL")
+    finally:
+        con.close()
 
 
 def _check_version(catalog: Catalog, version: str | None) -> None:
@@ -222,19 +234,20 @@ def old_store_error(lake: Lake) -> AffordlakeError:
     )
 
 
-def attach(lake: Lake, *, create: bool) -> str | None:
+def attach(lake: Lake, *, create: bool, migrating: bool = False) -> str | None:
     """The alias of the lake's catalog in ``engine()``; None when it has none and not ``create``.
 
-    Refuses, changing nothing, a lake of the old manifest store and a catalog of
-    a DuckLake version this DuckDB does not read as it is.
+    Refuses, changing nothing, a lake of the old manifest store (until ``lake
+    migrate``, the one caller with ``migrating``) and a catalog of a DuckLake
+    version this DuckDB does not read as it is.
     """
     catalog = catalog_of(lake)
+    if not migrating and (lake.meta_dir / "tables.json").exists():
+        raise old_store_error(lake)
     with _lock:
         con = engine()
         if catalog.kind == "sqlite":
             exists = Path(catalog.target).exists()
-            if not exists and (lake.meta_dir / "tables.json").exists():
-                raise old_store_error(lake)
             if not exists and not create:
                 return None
         known = _attached.get(catalog.key)
@@ -251,6 +264,7 @@ def attach(lake: Lake, *, create: bool) -> str | None:
                 _check_sqlite_catalog(lake, catalog)
             else:
                 Path(catalog.target).parent.mkdir(parents=True, exist_ok=True)
+                _new_sqlite_catalog(Path(catalog.target))
                 fresh = True
         else:
             if "postgres" not in _loaded:
@@ -271,7 +285,9 @@ def attach(lake: Lake, *, create: bool) -> str | None:
                 " OVERRIDE_DATA_PATH true)"
             )
         except duckdb.Error as exc:
-            raise AffordlakeError(f"{catalog.describe()}: cannot attach the catalog ({exc})") from exc
+            raise AffordlakeError(
+                f"{catalog.describe()}: cannot attach the catalog ({exc})"
+            ) from exc
         if fresh:
             for option, value in PARQUET_OPTIONS.items():
                 con.execute(f"CALL {alias}.set_option('{option}', {value!r})")

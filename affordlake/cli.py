@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "affordlake.ingest.commands",  # ingest, labels
     "affordlake.survey.commands",  # survey
     "affordlake.queries.commands",  # query, plot, sql
+    "affordlake.lake_commands",  # lake snapshots|compact|migrate
     "affordlake.demo",  # demo
 )
 
@@ -31,6 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Labeled robot affordance datasets: simulate, ingest, survey, query.",
     )
     parser.add_argument("--version", action="version", version=f"affordlake {__version__}")
+    parser.add_argument(
+        "--catalog",
+        metavar="URL",
+        help="the lake's DuckLake catalog: postgresql://USER@HOST:PORT/DB for many machines"
+        " (default: LAKE/meta/catalog.sqlite; also AFFORDLAKE_CATALOG)",
+    )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
@@ -40,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.catalog:
+        os.environ["AFFORDLAKE_CATALOG"] = args.catalog  # read by affordlake.catalog
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -257,6 +257,7 @@ def commit(
     *,
     append: Mapping[str, pa.Table] | None = None,
     replace: Mapping[str, pa.Table] | None = None,
+    migrating: bool = False,
 ) -> int:
     """Add rows to (``append``) or replace (``replace``) several tables in one DuckLake transaction.
 
@@ -264,12 +265,13 @@ def commit(
     write). Empty appends are skipped; a replace with an empty table empties
     it. A commit that meets another process's ("database is locked", a
     DuckLake conflict) is rolled back whole and retried for up to
-    ``catalog.RETRY_SECONDS``, then fails naming the cause.
+    ``catalog.RETRY_SECONDS``, then fails naming the cause. (``migrating``:
+    only ``lake migrate`` writes a lake that still has the old manifest.)
     """
     append = {k: conform(k, v) for k, v in (append or {}).items() if v.num_rows}
     replace = {k: conform(k, v) for k, v in (replace or {}).items()}
     with lake_lock(lake):
-        db = catalog.attach(lake, create=True)
+        db = catalog.attach(lake, create=True, migrating=migrating)
         attempt = 0
         waited = 0.0
         while True:

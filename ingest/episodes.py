@@ -46,6 +46,7 @@ class EpisodeIngestReport:
     missing: int = 0
     objects: int = 0
     errors: list[tuple[str, str]] = field(default_factory=list)  # (lake-relative path, reason)
+    snapshot_id: int | None = None  # the lake snapshot this scan's commit made (None: no change)
 
     def summary(self) -> str:
         text = (
@@ -54,7 +55,8 @@ class EpisodeIngestReport:
         )
         if self.missing:
             text += f"; {self.missing} episode rows whose MCAP file is gone (kept)"
-        return text + f"; {self.objects} objects"
+        text += f"; {self.objects} objects"
+        return text + (f" (snapshot {self.snapshot_id})" if self.snapshot_id is not None else "")
 
 
 @dataclass
@@ -257,7 +259,7 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
         if tables.table_rows(lake, "labels") == 0:
             replace["labels"] = default_labels_table()
         if append or replace:
-            tables.commit(lake, append=append, replace=replace)
+            report.snapshot_id = tables.commit(lake, append=append, replace=replace)
         lake.cache_dir.mkdir(parents=True, exist_ok=True)
         write_text(lake.cache_dir / CACHE_NAME, json.dumps(new_cache, sort_keys=True))
     return report

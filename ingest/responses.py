@@ -56,6 +56,7 @@ class IngestReport:
     messages: list[str] = field(default_factory=list)
     ignored_columns: list[str] = field(default_factory=list)
     note: str = ""
+    snapshot_id: int | None = None  # the lake snapshot this batch's commit made
 
     @property
     def ok(self) -> bool:
@@ -74,7 +75,8 @@ class IngestReport:
         )
         if self.skipped_rejected_assignments:
             text += f", {self.skipped_rejected_assignments} rejected assignments skipped"
-        return text + f"; {self.participants_added} new participants; batch {self.batch_id} {state}"
+        text += f"; {self.participants_added} new participants; batch {self.batch_id} {state}"
+        return text + (f" (snapshot {self.snapshot_id})" if self.snapshot_id is not None else "")
 
 
 def batch_id_of(content: bytes, fmt: str, source: str | None) -> str:
@@ -187,7 +189,7 @@ def ingest_responses(
             report.participants_added = 0
         if new_labels:
             replace["labels"] = labels
-        tables.commit(
+        report.snapshot_id = tables.commit(
             lake,
             append={k: tables.conform(k, v) for k, v in append.items()},
             replace={k: tables.conform(k, v) for k, v in replace.items()},

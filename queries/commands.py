@@ -35,7 +35,22 @@ def _lake(args: argparse.Namespace) -> Path:
     return lake
 
 
+def _connection(args: argparse.Namespace):
+    """A connection at ``--snapshot`` (None: the runner connects to the latest)."""
+    if args.snapshot is None:
+        return None
+    from affordlake.queries.connection import connect
+
+    return connect(_lake(args), snapshot=args.snapshot)
+
+
 def _output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--snapshot",
+        type=int,
+        metavar="N",
+        help="read the lake as of snapshot N (time travel; `affordlake lake snapshots`)",
+    )
     p.add_argument(
         "--format", choices=FORMATS, default="table", help="output format (default table)"
     )
@@ -132,7 +147,7 @@ def run_query_command(args: argparse.Namespace) -> int:
     from affordlake.queries.output import emit, to_wide
     from affordlake.queries.runner import run_query
 
-    table = run_query(_lake(args), args.name, _params(args.param))
+    table = run_query(_lake(args), args.name, _params(args.param), con=_connection(args))
     if args.wide:
         if not query.matrix_value:
             raise AffordlakeError(
@@ -147,7 +162,7 @@ def run_sql_command(args: argparse.Namespace) -> int:
     from affordlake.queries.output import emit
     from affordlake.queries.runner import run_sql
 
-    emit(run_sql(_lake(args), args.query), args.format, args.out)
+    emit(run_sql(_lake(args), args.query, con=_connection(args)), args.format, args.out)
     return 0
 
 

@@ -245,9 +245,7 @@ def test_line_numbers_survive_multiline_values_blank_lines_and_ragged_rows(lake,
     assert free[0] == "pushed\nit\nhard"
 
 
-@pytest.mark.parametrize(
-    ("target", "after"), [("_publish", 0), ("_insert", 1), ("_insert", 3)]
-)
+@pytest.mark.parametrize(("target", "after"), [("_publish", 0), ("_insert", 1), ("_insert", 3)])
 def test_crash_mid_batch_leaves_the_tables_unchanged(
     lake, eps, tmp_path, monkeypatch, target, after
 ):
