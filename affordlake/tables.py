@@ -93,10 +93,11 @@ def table_versions(
 
 
 def check_versions(
-    lake: Lake, con: duckdb.DuckDBPyConnection, db: str, found: dict | None = None
+    lake: Lake, con: duckdb.DuckDBPyConnection, db: str, versions: dict | None = None
 ) -> None:
     """One line naming the first table of another schema_version than ``schemas/``."""
-    for name, found in (found if found is not None else table_versions(con, db)).items():
+    versions = versions if versions is not None else table_versions(con, db)
+    for name, found in versions.items():
         if name in TABLES and found != TABLES[name].version:
             raise AffordlakeError(
                 f"{lake.root}: table {name} has schema_version {found}, this affordlake reads"
