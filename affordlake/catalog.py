@@ -43,7 +43,7 @@ INLINE_ROWS = 1000
 PARQUET_OPTIONS = {"parquet_compression": "zstd", "data_inlining_row_limit": INLINE_ROWS}
 # SQLite answers "database is locked" at COMMIT while another process commits;
 # DuckLake does not retry that, so the store does (the transaction rolled back whole).
-RETRY_ERRORS = ("database is locked", "Transaction conflict", "conflict")
+RETRY_ERRORS = ("database is locked", "Transaction conflict")
 RETRY_SECONDS = 30.0
 
 
@@ -307,6 +307,10 @@ def cursor() -> Iterator[duckdb.DuckDBPyConnection]:
 def retryable(exc: Exception) -> bool:
     text = str(exc)
     return any(marker in text for marker in RETRY_ERRORS)
+
+
+def is_conflict(exc: Exception) -> bool:
+    return "Transaction conflict" in str(exc)
 
 
 def backoff(attempt: int) -> float:

@@ -264,9 +264,10 @@ def commit(
 
     Returns the new snapshot id (the current one when there is nothing to
     write). Empty appends are skipped; a replace with an empty table empties
-    it. A commit that meets another process's ("database is locked", a
-    DuckLake conflict) is rolled back whole and retried for up to
-    ``catalog.RETRY_SECONDS``, then fails naming the cause. (``migrating``:
+    it. A commit that meets another process's is rolled back whole; then a
+    busy SQLite catalog ("database is locked") or an append DuckLake could not
+    rebase is retried for up to ``catalog.RETRY_SECONDS``, while a replace that
+    conflicts fails with a clear error (its rows came from a stale read). (``migrating``:
     only ``lake migrate`` writes a lake that still has the old manifest.)
     """
     append = {k: conform(k, v) for k, v in (append or {}).items() if v.num_rows}
@@ -287,10 +288,17 @@ def commit(
                     break
                 except duckdb.Error as exc:
                     attempt += 1
+                    text = " ".join(str(exc).split())[:300]
+                    if catalog.is_conflict(exc) and replace:
+                        # the replacement was computed from rows another writer has changed
+                        # since: writing it again would lose that writer's rows
+                        raise AffordlakeError(
+                            f"{lake.root}: another writer changed {', '.join(replace)} meanwhile;"
+                            f" nothing was written, run the command again ({text})"
+                        ) from exc
                     if not catalog.retryable(exc) or waited > catalog.RETRY_SECONDS:
                         raise AffordlakeError(
-                            f"{lake.root}: commit failed, nothing was written"
-                            f" ({' '.join(str(exc).split())[:300]})"
+                            f"{lake.root}: commit failed, nothing was written ({text})"
                         ) from exc
                     waited += catalog.backoff(attempt)
         write_info(lake, number, rows)

@@ -37,25 +37,41 @@ def write_old_store(root: Path, data: dict[str, list[pa.Table]]) -> Lake:
 
 
 def responses_batch(n: int, start: int = 0, batch: str = "b") -> dict[str, pa.Table]:
-    """n responses with 1-3 labels each, their response_labels rows, one batch record."""
-    from affordlake.queries.toy_lake import response_row
+    """n responses with 1-3 labels each (built column-wise: fast) and their response_labels."""
+    from datetime import UTC, datetime
 
     rng = np.random.default_rng(start)
-    labels = np.array(["push", "touch", "move", "tip"])
+    labels = ["move", "push", "tip", "touch"]  # sorted: each set is a sorted prefix
     k = rng.integers(1, 4, n)
-    ids = [f"{batch}-{start + i:08d}" for i in range(n)]
-    chosen = [sorted(labels[: k[i]].tolist()) for i in range(n)]
-    rows = [
-        response_row(rid, valid_labels=c, episode_id="e0", batch_id=batch)
-        for rid, c in zip(ids, chosen, strict=True)
-    ]
+    ids = pa.array(np.char.add(f"{batch}-", np.arange(start, start + n).astype(str)))
+    offsets = pa.array(np.concatenate([[0], np.cumsum(k)]), pa.int32())
+    flat = np.concatenate([labels[:j] for j in range(4)])  # lookup: prefix j at offset
+    starts = np.array([0, 0, 1, 3])
+    first = np.concatenate([[0], np.cumsum(k)[:-1]])
+    within = np.arange(int(k.sum())) - np.repeat(first, k)
+    values = flat[np.repeat(starts[k], k) + within]
+    spec = TABLES["responses"].schema
+    columns = {
+        "response_id": ids,
+        "episode_id": pa.array(["e0"] * n),
+        "participant_id": pa.array(["p0"] * n),
+        "source": pa.array(["simulated"] * n),
+        "freeform": pa.nulls(n, pa.string()),
+        "canonical_label": pa.array(np.array(labels)[k - 1]),
+        "valid_labels": pa.ListArray.from_arrays(offsets, pa.array(values, pa.string())),
+        "submitted_at": pa.array(
+            [datetime(2025, 1, 1, tzinfo=UTC)] * n, spec.field("submitted_at").type
+        ),
+        "work_time_s": pa.nulls(n, pa.float64()),
+        "passed_quality_checks": pa.array(np.ones(n, bool)),
+        "quality_reason": pa.nulls(n, pa.string()),
+        "batch_id": pa.array([batch] * n),
+    }
+    responses = pa.table({f.name: columns[f.name] for f in spec}).cast(spec)
     return {
-        "responses": pa.Table.from_pylist(rows, schema=TABLES["responses"].schema),
+        "responses": responses,
         "response_labels": pa.table(
-            {
-                "response_id": [rid for rid, c in zip(ids, chosen, strict=True) for _ in c],
-                "label": [label for c in chosen for label in c],
-            }
+            {"response_id": ids.take(pa.array(np.repeat(np.arange(n), k))), "label": values}
         ),
     }
 
