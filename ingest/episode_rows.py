@@ -8,22 +8,7 @@ from datetime import datetime
 
 from affordlake.ingest import features
 from affordlake.ingest.mcap_scan import ScanError
-
-NEEDED = (
-    "episode_id",
-    "object_id",
-    "seed",
-    "index",
-    "yaw0",
-    "action",
-    "effect",
-    "sim",
-    "software_version",
-    "object",
-    "contacts",
-    "start_pose",
-    "end_pose",
-)
+from affordlake.schemas.episode_metadata import BY_NAME, REQUIRED
 
 
 def _json(meta: dict[str, str], key: str) -> object:
@@ -33,7 +18,8 @@ def _json(meta: dict[str, str], key: str) -> object:
         raise ScanError(f"metadata {key!r}: not valid JSON ({exc.msg})") from None
 
 
-def _numbers(meta: dict[str, str], key: str, n: int) -> list[float]:
+def _numbers(meta: dict[str, str], key: str) -> list[float]:
+    n = BY_NAME[key].length
     value = _json(meta, key)
     if not (isinstance(value, list) and len(value) == n):
         raise ScanError(f"metadata {key!r}: expected a JSON array of {n} numbers")
@@ -57,13 +43,13 @@ def episode_row(
     meta: dict[str, str], *, mcap_path: str, sha256: str, size: int, now: datetime
 ) -> tuple[dict, dict]:
     """(episodes row, objects row) for one file, or ``ScanError`` naming the bad key."""
-    missing = [k for k in NEEDED if k not in meta]
+    missing = [k for k in REQUIRED if k not in meta]
     if missing:
         raise ScanError(f"metadata: missing key(s) {', '.join(missing)}")
-    action = _numbers(meta, "action", 6)
-    effect = _numbers(meta, "effect", 7)
-    start = _numbers(meta, "start_pose", 7)
-    end = _numbers(meta, "end_pose", 7)
+    action = _numbers(meta, "action")
+    effect = _numbers(meta, "effect")
+    start = _numbers(meta, "start_pose")
+    end = _numbers(meta, "end_pose")
     contacts = _json(meta, "contacts")
     obj = _json(meta, "object")
     if not isinstance(contacts, dict) or not isinstance(obj, dict):

@@ -17,12 +17,13 @@ import mmap
 import struct
 import zlib
 
+from affordlake.schemas.episode_metadata import RECORD_NAME
+
 MAGIC = b"\x89MCAP0\r\n"
 FOOTER_BYTES = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, crc
 DATA_END_BYTES = 1 + 8 + 4
 OP_HEADER, OP_FOOTER, OP_CHUNK_INDEX = 0x01, 0x02, 0x08
 OP_METADATA, OP_METADATA_INDEX, OP_DATA_END = 0x0C, 0x0D, 0x0F
-METADATA_NAME = "episode"
 _RECORD = struct.Struct("<BQ")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
@@ -68,12 +69,12 @@ def episode_metadata(data: bytes | mmap.mmap) -> dict[str, str]:
             if op != OP_METADATA or at + 9 + length > summary_start:
                 raise ScanError("corrupt: metadata index points at no metadata record")
             name, pairs = _metadata(data, at + 9, at + 9 + length)
-            if name == METADATA_NAME:
+            if name == RECORD_NAME:
                 found = pairs
     except (struct.error, UnicodeDecodeError, IndexError) as exc:
         raise ScanError(f"corrupt: {exc}") from None
     if found is None:
-        raise ScanError(f"no Metadata record named {METADATA_NAME!r}")
+        raise ScanError(f"no Metadata record named {RECORD_NAME!r}")
     return found
 
 

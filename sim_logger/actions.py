@@ -9,7 +9,7 @@ default. The object's yaw is drawn first, then the action.
 from __future__ import annotations
 
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,17 +22,6 @@ class ActionSpace:
     end_center: tuple[float, float, float] = (0.05, 0.0, 0.1)
     start_size: tuple[float, float, float] = (0.2, 0.2, 0.2)
     end_size: tuple[float, float, float] = (0.2, 0.2, 0.2)
-
-    def to_json(self) -> dict:
-        return asdict(self)
-
-
-@dataclass(frozen=True)
-class Draw:
-    """What one episode draws: the object's initial yaw and its action."""
-
-    yaw0: float
-    action: np.ndarray = field(repr=False)  # (6,)
 
 
 def episode_rng(seed: int, object_id: str, index: int) -> np.random.Generator:

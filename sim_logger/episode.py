@@ -8,7 +8,7 @@ and times are simulated time, never the wall clock.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from affordlake.sim_logger.catalog import ObjectSpec
 from affordlake.sim_logger.collision import CollisionModel
 from affordlake.sim_logger.poses import effect, quat_conj, quat_mul
 from affordlake.sim_logger.render import Camera, Renderer
-from affordlake.sim_logger.scene import TIMESTEP, build
+from affordlake.sim_logger.scene import GRAVITY, TIMESTEP, build
 
 
 class EpisodeFailure(Exception):
@@ -42,15 +42,19 @@ class SimParams:
     ik_tolerance_m: float = 0.01  # start/end points farther than this from the IK's reach fail
     action_space: ActionSpace = field(default_factory=ActionSpace)
     camera: Camera = field(default_factory=Camera)
+    # (lateral, spinning) friction of the object as simulated; run_episode sets it.
+    object_friction: tuple[float, float] | None = None
 
     def steps(self, seconds: float) -> int:
         return int(round(seconds / self.timestep))
 
     def to_json(self) -> dict:
+        """The parameters as run: the object's own friction and the scene's gravity."""
         d = asdict(self)
-        d["friction_lateral"] = 1.0
-        d["friction_spinning"] = 0.001
-        d["gravity"] = -9.81
+        lateral, spinning = d.pop("object_friction") or (None, None)
+        d["friction_lateral"] = lateral
+        d["friction_spinning"] = spinning
+        d["gravity"] = GRAVITY
         d["width"] = self.camera.width
         d["height"] = self.camera.height
         d["robot"] = "franka_panda (pybullet_data)"
@@ -121,6 +125,19 @@ def _reach_error(robot: robot_mod.Robot, target: np.ndarray, iterations: int = 4
     return err
 
 
+@dataclass
+class _Trajectory:
+    """What the motion and the settling log, step by step."""
+
+    times: list[float] = field(default_factory=list)
+    object_poses: list[tuple] = field(default_factory=list)
+    ee_poses: list[tuple] = field(default_factory=list)
+    frames: list[np.ndarray] = field(default_factory=list)
+    frame_times: list[float] = field(default_factory=list)
+    contacts: list[ContactStep] = field(default_factory=list)
+    max_error_m: float = 0.0
+
+
 def run_episode(
     client: int,
     spec: ObjectSpec,
@@ -138,19 +155,56 @@ def run_episode(
     """
     import pybullet as p
 
-    params = params or SimParams()
-    eid = episode_id(spec.object_id, seed, index)
+    params = replace(
+        params or SimParams(), object_friction=(spec.friction_lateral, spec.friction_spinning)
+    )
     rng = episode_rng(seed, spec.object_id, index)
     yaw0 = draw_yaw(rng)
     yaw_q = np.array([0.0, 0.0, math.sin(yaw0 / 2.0), math.cos(yaw0 / 2.0)])
     scene = build(client, spec, model, yaw_q, visual=params.video)
-    robot, body = scene.robot, scene.object_body
-    centroid0 = np.asarray(p.getBasePositionAndOrientation(body, physicsClientId=client)[0])
+    centroid0 = np.asarray(
+        p.getBasePositionAndOrientation(scene.object_body, physicsClientId=client)[0]
+    )
+    action, draws = _clear_action(client, scene, centroid0, rng, params, action)
+    start, end = centroid0 + action[:3], centroid0 + action[3:]
+    _settle_at_start(client, scene.robot, start, params)
+    path = _move(client, scene, start, end, params, renderer)
 
-    # Draw until the start pose leaves the arm clear of the object (the paper's
-    # start cube is meant to, but a 0.2 m cube can reach into a wide object).
+    # The inertial frame PyBullet reports is the centroid along the principal
+    # axes; poses are logged in the object's own (mesh-aligned) orientation.
+    obj_arr = np.asarray(path.object_poses, dtype=float)
+    obj_arr[:, 3:] = quat_mul(obj_arr[:, 3:], quat_conj(model.mass.principal_axes_quat))
+    return EpisodeRecord(
+        episode_id=episode_id(spec.object_id, seed, index),
+        object_id=spec.object_id,
+        seed=seed,
+        index=index,
+        yaw0=yaw0,
+        action=action,
+        draws=draws,
+        params=params,
+        times_s=np.asarray(path.times),
+        object_poses=obj_arr,
+        ee_poses=np.asarray(path.ee_poses, dtype=float),
+        contacts=path.contacts,
+        frames=path.frames,
+        frame_times_s=np.asarray(path.frame_times),
+        ee_max_error_m=path.max_error_m,
+        mesh_from_centroid=np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]]),
+    )
+
+
+def _clear_action(client, scene, centroid0, rng, params: SimParams, action):
+    """(action, draws): draw until the start leaves the arm clear of the object.
+
+    The paper's start cube is meant to, but a 0.2 m cube can reach into a
+    wide object. A given ``action`` gets one try.
+    """
+    import pybullet as p
+
+    robot, body = scene.robot, scene.object_body
     given = action is not None
-    for draws in range(1, params.max_draws + 1):  # noqa: B007 (draws is recorded)
+    for draws in range(1, params.max_draws + 1):
         if given and draws > 1:
             raise EpisodeFailure("the given action's start touches the object")
         if not given:
@@ -166,56 +220,46 @@ def run_episode(
             )
         close = p.getClosestPoints(robot.body, body, params.clearance_m, physicsClientId=client)
         if not close:
-            break
-    else:
-        raise EpisodeFailure(f"no action start clear of the object in {params.max_draws} draws")
-    q_start = robot.ik(start)
-    robot.command(q_start)
+            return action, draws
+    raise EpisodeFailure(f"no action start clear of the object in {params.max_draws} draws")
+
+
+def _settle_at_start(client: int, robot: robot_mod.Robot, start, params: SimParams) -> None:
+    """The arm goes to the start and the object comes to rest."""
+    import pybullet as p
+
+    robot.command(robot.ik(start))
     for _ in range(params.steps(params.pre_settle_s)):
         p.stepSimulation(physicsClientId=client)
 
-    # The inertial frame PyBullet reports is the centroid along the principal
-    # axes; poses are logged in the object's own (mesh-aligned) orientation.
-    to_object = quat_conj(model.mass.principal_axes_quat)
 
+def _move(client, scene, start, end, params: SimParams, renderer) -> _Trajectory:
+    """The straight-line motion, then settling: poses, frames and contacts as they come."""
+    import pybullet as p
+
+    robot, body = scene.robot, scene.object_body
     motion, settle = params.steps(params.duration_s), params.steps(params.settle_s)
     total = motion + settle
     pose_every = max(1, int(round(1.0 / (params.pose_hz * params.timestep))))
     frame_every = max(1, int(round(1.0 / (params.fps * params.timestep))))
-    times, obj, ee, frames, frame_times, contacts = [], [], [], [], [], []
-    max_err = 0.0
-    q_target = q_start
+    path = _Trajectory()
     for k in range(total + 1):
         t = k * params.timestep
         if k % pose_every == 0 or k == total:
-            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-            e_pos, e_orn = robot.ee_pose()
-            times.append(t)
-            obj.append((*pos, *orn))
-            ee.append((*e_pos, *e_orn))
-            if k <= motion:
-                target = start + (end - start) * (k / motion)
-                max_err = max(max_err, float(np.linalg.norm(e_pos - target)))
-            if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):
-                raise EpisodeFailure(f"NaN in the object pose at t={t:.3f}s")
-            if pos[2] < 0.0:
-                raise EpisodeFailure(
-                    f"object fell through the floor at t={t:.3f}s (centroid z={pos[2]:.3f} m)"
-                )
-            if abs(pos[0]) > 5.0 or abs(pos[1]) > 5.0:
-                raise EpisodeFailure(f"object left the scene at t={t:.3f}s")
+            _log_pose(
+                client, robot, body, path, t, start + (end - start) * (k / motion), k <= motion
+            )
         if renderer is not None and k % frame_every == 0:
-            frames.append(renderer.render())
-            frame_times.append(t)
+            path.frames.append(renderer.render())
+            path.frame_times.append(t)
         if k == total:
             break
         if k < motion:
-            q_target = robot.ik(start + (end - start) * ((k + 1) / motion))
-            robot.command(q_target)
+            robot.command(robot.ik(start + (end - start) * ((k + 1) / motion)))
         p.stepSimulation(physicsClientId=client)
         pts = p.getContactPoints(robot.body, body, physicsClientId=client)
         if pts:
-            contacts.append(
+            path.contacts.append(
                 ContactStep(
                     time_s=(k + 1) * params.timestep,
                     positions=np.array([c[6] for c in pts]),
@@ -223,25 +267,25 @@ def run_episode(
                     forces=np.array([c[9] for c in pts]),
                 )
             )
+    return path
 
-    obj_arr = np.asarray(obj, dtype=float)
-    obj_arr[:, 3:] = quat_mul(obj_arr[:, 3:], to_object)
-    mesh_from_centroid = np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]])
-    return EpisodeRecord(
-        episode_id=eid,
-        object_id=spec.object_id,
-        seed=seed,
-        index=index,
-        yaw0=yaw0,
-        action=action,
-        draws=draws,
-        params=params,
-        times_s=np.asarray(times),
-        object_poses=obj_arr,
-        ee_poses=np.asarray(ee, dtype=float),
-        contacts=contacts,
-        frames=frames,
-        frame_times_s=np.asarray(frame_times),
-        ee_max_error_m=max_err,
-        mesh_from_centroid=mesh_from_centroid,
-    )
+
+def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: bool) -> None:
+    """One pose sample; the tracking error while moving; EpisodeFailure on a lost object."""
+    import pybullet as p
+
+    pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    e_pos, e_orn = robot.ee_pose()
+    path.times.append(t)
+    path.object_poses.append((*pos, *orn))
+    path.ee_poses.append((*e_pos, *e_orn))
+    if moving:
+        path.max_error_m = max(path.max_error_m, float(np.linalg.norm(e_pos - target)))
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):
+        raise EpisodeFailure(f"NaN in the object pose at t={t:.3f}s")
+    if pos[2] < 0.0:
+        raise EpisodeFailure(
+            f"object fell through the floor at t={t:.3f}s (centroid z={pos[2]:.3f} m)"
+        )
+    if abs(pos[0]) > 5.0 or abs(pos[1]) > 5.0:
+        raise EpisodeFailure(f"object left the scene at t={t:.3f}s")

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from affordlake.atomic import atomic_open
+from affordlake.schemas.episode_metadata import RECORD_NAME, SCHEMA_VERSION, ordered
 from affordlake.sim_logger.episode import ContactStep, EpisodeRecord
 
-SCHEMA_VERSION = "1"
 WORLD = "world"
 OBJECT_FRAME = "object"
 OBJECT_MESH_FRAME = "object_mesh"
@@ -65,7 +65,8 @@ def episode_metadata(
     """The ``episode`` Metadata record: everything ingest needs without reading messages."""
     from affordlake import __version__
 
-    return {
+    return ordered(
+        {
         "episode_id": rec.episode_id,
         "object_id": rec.object_id,
         "seed": str(rec.seed),
@@ -85,7 +86,8 @@ def episode_metadata(
         "ee_max_error_m": repr(round(rec.ee_max_error_m, 6)),
         "collision": json.dumps(collision, sort_keys=True),
         "frame_count": str(len(rec.frames)),
-    }
+        }
+    )
 
 
 def _static_transforms(rec: EpisodeRecord):
@@ -189,7 +191,7 @@ def write_episode_mcap(
 
     with atomic_open(Path(target), "wb") as f:
         writer = Writer(f, profile="")
-        writer.add_metadata("episode", metadata)
+        writer.add_metadata(RECORD_NAME, metadata)
         for ns, _, topic, msg in events:
             writer.write_message(topic, msg, log_time=ns, publish_time=ns)
         writer.finish()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from affordlake.schemas.episode_metadata import RECORD_NAME
 from affordlake.sim_logger.mcap_writer import (
     CONTACT_FIELDS,
     EE_FRAME,
@@ -43,9 +44,9 @@ def read_metadata(path: Path) -> dict[str, str]:
 
     with open(path, "rb") as f:
         for record in make_reader(f).iter_metadata():
-            if record.name == "episode":
+            if record.name == RECORD_NAME:
                 return dict(record.metadata)
-    raise ValueError(f"{path}: no 'episode' metadata record")
+    raise ValueError(f"{path}: no {RECORD_NAME!r} metadata record")
 
 
 def _pose(tf) -> list[float]:
@@ -63,10 +64,10 @@ def read_episode(path: Path) -> EpisodeLog:
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         metadata = next(
-            (dict(m.metadata) for m in reader.iter_metadata() if m.name == "episode"), None
+            (dict(m.metadata) for m in reader.iter_metadata() if m.name == RECORD_NAME), None
         )
         if metadata is None:
-            raise ValueError(f"{path}: no 'episode' metadata record")
+            raise ValueError(f"{path}: no {RECORD_NAME!r} metadata record")
         topics = [TOPIC_TF, TOPIC_CONTACTS, TOPIC_VIDEO]
         for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             t = message.log_time / 1e9

@@ -8,7 +8,7 @@ on a CPU, so the renderer is a choice: ``egl`` on a GPU is many times faster.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,9 +25,6 @@ class Camera:
     height: int = 240
     near: float = 0.05
     far: float = 5.0
-
-    def to_json(self) -> dict:
-        return asdict(self)
 
     def view_matrix(self) -> list[float]:
         import pybullet as p
