@@ -21,7 +21,8 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from affordlake.errors import AffordlakeError
-from affordlake.ingest.interchange import FIELDS, LINE, REQUIRED, RawBatch
+from affordlake.ingest.interchange import LINE, RawBatch
+from affordlake.schemas.interchange import FIELDS, REQUIRED
 
 
 def read_interchange_csv(path: Path) -> RawBatch:

@@ -31,7 +31,7 @@ from affordlake.ingest.episode_rows import episode_row
 from affordlake.ingest.mcap_scan import ScanError, episode_metadata
 from affordlake.lake import Lake
 from affordlake.schemas.tables import EPISODES, INGEST_ERRORS, OBJECTS
-from affordlake.schemas.vocabulary import default_labels_table
+from affordlake.schemas.vocabulary import lake_vocabulary
 from affordlake.tables import lake_lock
 
 CACHE_NAME = "episode-scan.json"
@@ -254,8 +254,9 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
             old_errors.get(r["path"]) != r for r in error_rows
         ):
             replace["ingest_errors"] = pa.Table.from_pylist(error_rows, schema=INGEST_ERRORS.schema)
-        if tables.table_rows(lake, "labels") == 0 and not tables.table_files(lake, "labels"):
-            replace["labels"] = default_labels_table()
+        labels, new_labels = lake_vocabulary(tables.read_table(lake, "labels"))
+        if new_labels:
+            replace["labels"] = labels
         if append or replace:
             tables.commit(lake, append=append, replace=replace)
         lake.cache_dir.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
-"""The responses interchange format (docs/responses-format.md): one row per answer.
+"""The interchange rows as the readers hand them to the validator.
 
 Every reader (csv, jsonl, mturk) turns its input into one Arrow table of
-*strings* with these columns plus ``_line`` (the input line the row started
+*strings* with the fields of ``schemas/interchange.py`` plus ``_line`` (the input line the row started
 on), so that a single vectorised validator judges every format alike.
 """
 
@@ -11,25 +11,8 @@ from dataclasses import dataclass, field
 
 import pyarrow as pa
 
-SOURCES = ("simulated", "web", "mturk", "in_the_wild")
-ROBOT_FAMILIARITY = ("never", "lt10", "gt10")
-SEX = ("female", "male", "undisclosed")
-TRUE_WORDS = ("true", "yes", "1")
-FALSE_WORDS = ("false", "no", "0")
+from affordlake.schemas.interchange import FIELDS
 
-REQUIRED = (
-    "episode_id",
-    "participant_id",
-    "valid_labels",
-    "canonical_label",
-    "freeform",
-    "robot_familiarity",
-    "sex",
-    "english_first",
-    "submitted_at",
-)
-OPTIONAL = ("response_id", "source", "work_time_s", "passed_quality_checks", "quality_reason")
-FIELDS = (*REQUIRED, *OPTIONAL)
 LINE = "_line"
 RAW = "_raw"
 ID_RAW = "_id_raw"

@@ -17,10 +17,14 @@ from pathlib import Path
 
 from affordlake.errors import AffordlakeError
 from affordlake.ingest.csv_reader import iter_records
-from affordlake.ingest.interchange import FIELDS, ID_RAW, RAW, RawBatch, string_table
+from affordlake.ingest.interchange import ID_RAW, RAW, RawBatch, string_table
+from affordlake.schemas.demographics import YES_NO
+from affordlake.schemas.interchange import FIELDS
 
 ANSWER = "Answer.taskAnswers"
 NEEDED = ("AssignmentId", "WorkerId", "AssignmentStatus", "SubmitTime", "Input.episode_id", ANSWER)
+# the HIT's yes/no answer as the interchange boolean
+ENGLISH_TEXT = {word: "true" if value else "false" for word, value in YES_NO.items()}
 FIELD_NAMES = {
     "response_id": "AssignmentId",
     "participant_id": "WorkerId",
@@ -150,7 +154,7 @@ def read_mturk(
             "freeform": answer.get("freeform") if isinstance(answer.get("freeform"), str) else None,
             "robot_familiarity": familiarity,
             "sex": sex,
-            "english_first": {"yes": "true", "no": "false"}.get(english or "", english),
+            "english_first": ENGLISH_TEXT.get(english or "", english),
             "submitted_at": parse_mturk_time(submitted) or submitted,
             "work_time_s": row.get("WorkTimeInSeconds"),
             "passed_quality_checks": "false" if quality else "true",

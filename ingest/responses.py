@@ -22,13 +22,14 @@ import pyarrow.compute as pc
 from affordlake import __version__, tables
 from affordlake.errors import AffordlakeError
 from affordlake.ingest.csv_reader import read_interchange_csv
-from affordlake.ingest.interchange import SOURCES, RawBatch
+from affordlake.ingest.interchange import RawBatch
 from affordlake.ingest.jsonl_reader import read_interchange_jsonl
 from affordlake.ingest.mturk import read_mturk
 from affordlake.ingest.pseudonym import lake_key, pseudonym
 from affordlake.ingest.validate import judge
 from affordlake.lake import Lake
-from affordlake.schemas.vocabulary import default_labels_table
+from affordlake.schemas.interchange import SOURCES
+from affordlake.schemas.vocabulary import lake_vocabulary
 from affordlake.tables import lake_lock
 
 FORMATS = ("csv", "jsonl", "mturk")
@@ -126,10 +127,7 @@ def ingest_responses(
             return pseudonym(key, raw_id, simulated=row_source == "simulated")
 
         batch = _read(path, fmt, pseudonymise, key, source)
-        labels = tables.read_table(lake, "labels")
-        new_labels = labels.num_rows == 0
-        if new_labels:
-            labels = default_labels_table()
+        labels, new_labels = lake_vocabulary(tables.read_table(lake, "labels"))
         judged = judge(
             batch,
             vocabulary=labels["label_id"].to_pylist(),

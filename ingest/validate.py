@@ -15,17 +15,9 @@ from dataclasses import dataclass
 import duckdb
 import pyarrow as pa
 
-from affordlake.ingest.interchange import (
-    FALSE_WORDS,
-    ID_RAW,
-    LINE,
-    RAW,
-    ROBOT_FAMILIARITY,
-    SEX,
-    SOURCES,
-    TRUE_WORDS,
-    RawBatch,
-)
+from affordlake.ingest.interchange import ID_RAW, LINE, RAW, RawBatch
+from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
+from affordlake.schemas.interchange import FALSE_WORDS, SOURCES, TRUE_WORDS
 
 
 @dataclass

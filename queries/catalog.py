@@ -9,7 +9,9 @@ by the runner:
     -- @matrix COLUMN                       (long (a, b, COLUMN) output; --wide pivots it)
 
 Parameters are DuckDB prepared-statement named parameters (``$NAME`` in the
-SQL); TYPE is one of INTEGER, DOUBLE, BOOLEAN, VARCHAR.
+SQL); TYPE is one of INTEGER, DOUBLE, BOOLEAN, VARCHAR. A query may also use
+the contract's values (``CONTRACT_PARAMS``, e.g. ``$sex_values``): they are
+bound from ``schemas/`` on every run and are not settable.
 """
 
 from __future__ import annotations
@@ -20,6 +22,13 @@ from functools import cache
 from importlib import resources
 
 from affordlake.errors import AffordlakeError
+from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
+
+# Values the stages agree on, bound by name wherever a query uses them.
+CONTRACT_PARAMS: dict[str, object] = {
+    "sex_values": list(SEX),
+    "robot_familiarity_values": list(ROBOT_FAMILIARITY),
+}
 
 PARAM_TYPES = ("INTEGER", "DOUBLE", "BOOLEAN", "VARCHAR")
 
@@ -76,6 +85,7 @@ class Query:
     sql: str
     params: tuple[Param, ...]
     matrix_value: str | None
+    contract: tuple[str, ...] = ()  # the CONTRACT_PARAMS it uses
 
     def param(self, name: str) -> Param:
         for p in self.params:
@@ -89,7 +99,7 @@ class Query:
         bound = {p.name: p.default for p in self.params}
         for key, value in (values or {}).items():
             bound[key] = self.param(key).coerce(value, self.name)
-        return bound
+        return bound | {name: CONTRACT_PARAMS[name] for name in self.contract}
 
 
 def _parse_default(type_: str, text: str, where: str) -> object:
@@ -128,6 +138,8 @@ def parse(name: str, sql: str) -> Query:
             doc.append(line)
     body = "\n".join(line.split("--", 1)[0] for line in sql.splitlines())
     used = set(_USE.findall(body))
+    contract = tuple(sorted(used & CONTRACT_PARAMS.keys()))
+    used -= CONTRACT_PARAMS.keys()
     declared = {p.name for p in params}
     if used != declared:
         raise ValueError(
@@ -140,6 +152,7 @@ def parse(name: str, sql: str) -> Query:
         sql=sql,
         params=tuple(params),
         matrix_value=matrix,
+        contract=contract,
     )
 
 

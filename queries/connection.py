@@ -28,7 +28,7 @@ def freeform_label(text: str | None) -> str | None:
     """The lemmatised label of one freeform answer (the lake engineer's normaliser)."""
     if text is None:
         return None
-    from affordlake.ingest.label_derive import normalise  # lemminflect: loads on first use
+    from affordlake.schemas.freeform import normalise  # lemminflect: loads on first use
 
     found = normalise(text)
     return found.label if found else None

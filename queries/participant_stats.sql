@@ -1,8 +1,9 @@
 -- participant_stats: who answered, as the paper's Table II.
 --
--- One row per (metric, value): metric 'total' (value 'all'), 'sex' (female |
--- male | undisclosed), 'robot_familiarity' (never | lt10 | gt10) and
--- 'english_first' (yes | no); 'unknown' where the participant left it empty.
+-- One row per (metric, value): metric 'total' (value 'all'), 'sex',
+-- 'robot_familiarity' (their values in the order of schemas/demographics.py,
+-- bound as $sex_values and $robot_familiarity_values) and 'english_first'
+-- (yes | no); 'unknown' where the participant left it empty.
 -- responses / participants = how many responses / distinct participants have
 -- that value; the _pct columns are percentages of all included responses /
 -- participants, rounded to 0.1. Table II's percentages are of responses
@@ -25,12 +26,13 @@ facts AS (
     FROM included
     UNION ALL
     SELECT 2, 'sex', sex,
-           CASE sex WHEN 'female' THEN 0 WHEN 'male' THEN 1 WHEN 'undisclosed' THEN 2 ELSE 3 END,
+           coalesce(list_position($sex_values, sex), len($sex_values) + 1),
            response_id, participant_id
     FROM included
     UNION ALL
     SELECT 3, 'robot_familiarity', robot_familiarity,
-           CASE robot_familiarity WHEN 'never' THEN 0 WHEN 'lt10' THEN 1 WHEN 'gt10' THEN 2 ELSE 3 END,
+           coalesce(list_position($robot_familiarity_values, robot_familiarity),
+                    len($robot_familiarity_values) + 1),
            response_id, participant_id
     FROM included
     UNION ALL

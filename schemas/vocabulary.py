@@ -1,7 +1,9 @@
 """The default label vocabulary L' (the paper's 11 valid labels), as table rows.
 
 A lake carries its vocabulary in its ``labels`` table; this is only what a new
-lake starts with.
+lake starts with. ``lake_vocabulary`` is the one place that decides which of
+the two a stage uses (ingest writes the default into a new lake; the survey
+shows it).
 """
 
 from __future__ import annotations
@@ -36,3 +38,10 @@ def default_labels_table() -> pa.Table:
         ],
         schema=LABELS.schema,
     )
+
+
+def lake_vocabulary(labels: pa.Table) -> tuple[pa.Table, bool]:
+    """(the vocabulary, whether it is the default): the lake's ``labels`` rows, else the default."""
+    if labels.num_rows:
+        return labels, False
+    return default_labels_table(), True

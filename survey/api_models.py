@@ -6,6 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
+
 
 class ResponseIn(BaseModel):
     """One answer as the page (or any client) posts it to ``POST /api/responses``."""
@@ -19,8 +21,8 @@ class ResponseIn(BaseModel):
     freeform: str = Field(
         min_length=1, max_length=500, description='completion of "The robot ___ the object"'
     )
-    robot_familiarity: Literal["never", "lt10", "gt10"]
-    sex: Literal["female", "male", "undisclosed"]
+    robot_familiarity: Literal[ROBOT_FAMILIARITY]  # the values of schemas/demographics.py
+    sex: Literal[SEX]
     english_first: bool
     work_time_s: float | None = Field(default=None, ge=0)
     video_ended: bool | None = Field(

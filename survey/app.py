@@ -8,7 +8,6 @@ pool and each opens its own SQLite connection.
 from __future__ import annotations
 
 import hmac
-import importlib.resources
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from affordlake.lake import Lake
 from affordlake.survey.api_models import LabelOut, NextEpisode, Problem, ResponseCreated, ResponseIn
 from affordlake.survey.assign import next_episode
+from affordlake.survey.form_html import package_text, with_demographics
 from affordlake.survey.store import AnswerStore
 from affordlake.survey.videos import video_catalog
 from affordlake.survey.vocabulary import NOTHING, load_labels
@@ -30,8 +30,11 @@ def answers_path(lake: Lake) -> Path:
     return lake.survey_dir / "answers.sqlite"
 
 
-def _package_text(name: str) -> str:
-    return importlib.resources.files("affordlake.survey").joinpath(name).read_text("utf-8")
+def survey_page() -> str:
+    """The survey page's HTML, demographics rendered from schemas/."""
+    return with_demographics(
+        package_text("templates/survey.html"), required=False, json_booleans=True
+    )
 
 
 def _invalid(field: str, message: str) -> JSONResponse:
@@ -59,9 +62,9 @@ def create_app(
     labels = load_labels(lake)
     label_ids = {label.label_id for label in labels}
     attention = {e: frozenset(ok) for e, ok in (attention or {}).items() if e in videos}
-    page = _package_text("templates/survey.html")
-    script = _package_text("static/survey.js")
-    style = _package_text("static/survey.css")
+    page = survey_page()
+    script = package_text("static/survey.js")
+    style = package_text("static/survey.css")
 
     app = FastAPI(
         title="affordlake web survey",

@@ -20,8 +20,8 @@ import numpy as np
 
 from affordlake.atomic import is_temporary, write_text
 from affordlake.errors import AffordlakeError
-from affordlake.ingest.interchange import FIELDS
 from affordlake.lake import Lake
+from affordlake.schemas.interchange import FIELDS
 from affordlake.survey.assign import next_episode
 from affordlake.survey.crowd_model import (
     answers_per_person,

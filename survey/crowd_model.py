@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX, YES_NO
 from affordlake.survey.perception import EpisodeCues
 
 # How specific a label is (0 = most general): the canonical-label choice uses it.
@@ -50,8 +51,8 @@ VERBS = {
 }
 
 # Demographics as in the paper's Table II.
-FAMILIARITY = (("never", 0.803), ("lt10", 0.123), ("gt10", 0.074))
-SEX = (("female", 0.513), ("male", 0.478), ("undisclosed", 0.009))
+FAMILIARITY = tuple(zip(ROBOT_FAMILIARITY, (0.803, 0.123, 0.074), strict=True))
+SEX_SHARES = tuple(zip(SEX, (0.513, 0.478, 0.009), strict=True))
 ENGLISH_FIRST = 0.951
 MEAN_ANSWERS_PER_PARTICIPANT = 448 / 319  # paper: 448 responses from 319 participants
 
@@ -92,8 +93,8 @@ def _quota(rng: np.random.Generator, n: int, shares: tuple[tuple[str, float], ..
 def draw_people(rng: np.random.Generator, n: int) -> list[Person]:
     """``n`` participants with Table II demographics and individual perception."""
     fam = _quota(rng, n, FAMILIARITY)
-    sex = _quota(rng, n, SEX)
-    eng = _quota(rng, n, (("yes", ENGLISH_FIRST), ("no", 1 - ENGLISH_FIRST)))
+    sex = _quota(rng, n, SEX_SHARES)
+    eng = _quota(rng, n, tuple(zip(YES_NO, (ENGLISH_FIRST, 1 - ENGLISH_FIRST), strict=True)))
 
     def lognormal(median: float, sigma: float) -> float:
         return float(median * np.exp(rng.normal(0.0, sigma)))
@@ -105,7 +106,7 @@ def draw_people(rng: np.random.Generator, n: int) -> list[Person]:
                 index=i,
                 robot_familiarity=fam[i],
                 sex=sex[i],
-                english_first=eng[i] == "yes",
+                english_first=YES_NO[eng[i]],
                 move_m=lognormal(0.012, 0.4),
                 turn_deg=lognormal(15.0, 0.35),
                 tilt_deg=lognormal(12.0, 0.35),

@@ -14,8 +14,8 @@ from pathlib import Path
 
 from affordlake.atomic import atomic_open
 from affordlake.errors import AffordlakeError
-from affordlake.ingest.interchange import FIELDS
 from affordlake.lake import Lake
+from affordlake.schemas.interchange import FIELDS
 from affordlake.survey.app import answers_path
 from affordlake.survey.store import AnswerStore
 

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import csv
 import html
-import importlib.resources
 import io
 from pathlib import Path
 
 from affordlake.atomic import write_text
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
+from affordlake.survey.form_html import package_text, with_demographics
 from affordlake.survey.videos import video_catalog
 from affordlake.survey.vocabulary import Label, load_labels
 
@@ -23,9 +23,8 @@ HIT_INPUT_COLUMNS = ("episode_id", "video_url")
 
 
 def render_template(labels: list[Label]) -> str:
-    """The question HTML, one checkbox and one radio button per label."""
-    text = importlib.resources.files("affordlake.survey").joinpath("templates/hit.html")
-    page = text.read_text("utf-8")
+    """The question HTML: one checkbox and one radio button per label, the demographics."""
+    page = with_demographics(package_text("templates/hit.html"), required=True, json_booleans=False)
     valid = "\n".join(
         f'  <div><crowd-checkbox name="valid" value="{html.escape(lb.label_id)}">'
         f" {html.escape(lb.sentence)}</crowd-checkbox></div>"

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from affordlake.lake import Lake
-from affordlake.schemas.vocabulary import DEFAULT_LABELS, NOTHING
+from affordlake.schemas.vocabulary import NOTHING, lake_vocabulary
 
 
 @dataclass(frozen=True)
@@ -22,11 +22,9 @@ def load_labels(lake: Lake) -> list[Label]:
     """Labels in survey order; the default 11 when the lake has no ``labels`` rows yet."""
     from affordlake.tables import read_table
 
-    table = read_table(lake, "labels")
-    if table.num_rows:
-        rows = sorted(table.to_pylist(), key=lambda r: r["label_order"])
-        return [Label(r["label_id"], r["sentence"]) for r in rows]
-    return [Label(label_id, sentence) for label_id, sentence in DEFAULT_LABELS]
+    table, _ = lake_vocabulary(read_table(lake, "labels"))
+    rows = sorted(table.to_pylist(), key=lambda r: r["label_order"])
+    return [Label(r["label_id"], r["sentence"]) for r in rows]
 
 
 __all__ = ["NOTHING", "Label", "load_labels"]
