@@ -7,9 +7,11 @@ name in the same folder, flush to disk, then ``os.replace`` onto the target.
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -58,6 +60,15 @@ def atomic_open(target: Path, mode: str = "wb") -> Iterator[IO]:
 def write_text(target: Path, text: str) -> None:
     with atomic_open(target, "w") as f:
         f.write(text)
+
+
+def write_csv(target: Path, fieldnames: Sequence[str], rows: Iterable[dict]) -> None:
+    """Rows as a CSV with a header line (``\n`` line ends), written atomically."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=fieldnames, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text(target, buf.getvalue())
 
 
 def is_temporary(path: Path) -> bool:

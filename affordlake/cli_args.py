@@ -1,6 +1,6 @@
 """CLI plumbing every ``commands.py`` shares: ``--lake``, output formats, choices.
 
-Kept free of heavy imports (argparse and pathlib only), so ``affordlake --help``
+Kept free of heavy imports (argparse, pathlib, affordlake.errors), so ``affordlake --help``
 stays fast. A subcommand says what it needs with one call each::
 
     add_lake(p)                 # --lake DIR, must exist
@@ -16,14 +16,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from affordlake.errors import AffordlakeError
+
 # Output formats of commands that print a table (query, sql, lake snapshots, ...).
 FORMATS = ("table", "csv", "json", "parquet")
 
 
 def _existing_lake(text: str) -> Path:
+    """A lake folder that exists; else the one-line ``affordlake: error:`` (not argparse's usage)."""
     path = Path(text)
     if not path.is_dir():
-        raise argparse.ArgumentTypeError(f"{path}: no such lake folder")
+        raise AffordlakeError(f"--lake {path}: no such folder")
     return path
 
 
@@ -38,6 +41,13 @@ def add_lake(
         metavar="DIR",
         help="lake folder (created if missing)" if create else "lake folder",
     )
+
+
+def required_lake(args: argparse.Namespace) -> Path:
+    """The ``--lake`` of a command that needs it only sometimes (``query --list`` does not)."""
+    if args.lake is None:
+        raise AffordlakeError("--lake DIR is required")
+    return args.lake
 
 
 def add_format(

@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from affordlake.ingest.episodes import ingest_episodes
+    from affordlake.lake import Lake
     from affordlake.sim_logger.batch import simulate
     from affordlake.survey.agreement import agreement_report, format_report
     from affordlake.survey.crowd import simulate_crowd
@@ -72,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_report(agreement_report(lake, out=reports / "agreement.csv"), per_episode=False))
     print(f"per-episode majority vote and Dawid-Skene: {reports / 'agreement.csv'}")
 
-    first = sorted(lake.glob("episodes/*/*.mcap"))[0]
+    first = Lake(lake).episode_files()[0]
     console.rule("where things are")
     print(f"lake:     {lake}/  (tables/, episodes/, videos/, meta/info.json)")
     print(f"reports:  {reports}/  (every query as CSV, Figs. 5-8 as PNG and SVG)")

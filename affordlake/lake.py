@@ -54,6 +54,16 @@ class Lake:
     def cache_dir(self) -> Path:
         return self.root / "cache"
 
+    def episode_files(self) -> list[Path]:
+        """Every episode MCAP of the lake, sorted (temporary files of a running write left out)."""
+        from affordlake.atomic import is_temporary
+
+        if not self.episodes_dir.is_dir():
+            return []
+        return sorted(
+            p for p in self.episodes_dir.rglob("*.mcap") if p.is_file() and not is_temporary(p)
+        )
+
     def episode_mcap(self, object_id: str, episode_id: str) -> Path:
         return self.episodes_dir / object_id / f"{episode_id}.mcap"
 

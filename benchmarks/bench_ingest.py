@@ -30,6 +30,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from affordlake.lake import Lake
+
 OBJECTS = ["006_mustard_bottle", "002_master_chef_can", "025_mug", "004_sugar_box"]
 
 
@@ -126,7 +128,7 @@ def real_sources(base: Path, from_lake: Path | None) -> list[Path]:
         simulate(
             from_lake, objects=OBJECTS, episodes_per_object=1, seed=0, video=True, progress=False
         )
-    files = sorted(Path(from_lake, "episodes").glob("*/*.mcap"))
+    files = Lake(Path(from_lake)).episode_files()
     if not files:
         raise SystemExit(f"{from_lake}: no episode MCAPs")
     return files
@@ -227,7 +229,6 @@ def main() -> int:
 
     from affordlake.ingest.episodes import ingest_episodes
     from affordlake.ingest.responses import ingest_responses
-    from affordlake.lake import Lake
     from affordlake.tables import read_table
 
     base = args.keep or Path(tempfile.mkdtemp(prefix="bench-ingest-"))

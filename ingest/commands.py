@@ -12,6 +12,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from affordlake.cli_args import add_lake
+from affordlake.schemas.interchange import INPUT_FORMATS, SOURCES
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add this part's subcommands."""
@@ -21,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = ingest.add_subparsers(dest="ingest_command", metavar="WHAT", required=True)
 
     eps = sub.add_parser("episodes", help="scan the lake's MCAP logs into objects and episodes")
-    eps.add_argument("--lake", required=True, type=Path, help="lake folder")
+    add_lake(eps)
     eps.add_argument("--strict", action="store_true", help="exit 1 when any file could not be read")
     eps.add_argument(
         "--workers",
@@ -32,12 +35,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     eps.set_defaults(func=_episodes)
 
     res = sub.add_parser("responses", help="load one file of survey responses")
-    res.add_argument("--lake", required=True, type=Path, help="lake folder")
+    add_lake(res)
     res.add_argument("file", type=Path, help="responses file")
-    res.add_argument("--format", dest="fmt", choices=("csv", "jsonl", "mturk"), default="csv")
+    res.add_argument("--format", dest="fmt", choices=INPUT_FORMATS, default="csv")
     res.add_argument(
         "--source",
-        choices=("simulated", "web", "mturk", "in_the_wild"),
+        choices=SOURCES,
         default=None,
         help="source of rows without a source value (csv, jsonl)",
     )
@@ -53,10 +56,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     der = lsub.add_parser(
         "derive", help="build a vocabulary from freeform answers (lemmatised; given > once)"
     )
-    der.add_argument("--lake", required=True, type=Path, help="lake folder")
-    der.add_argument(
-        "--source", default=None, help="only answers of this source (e.g. in_the_wild)"
-    )
+    add_lake(der)
+    der.add_argument("--source", choices=SOURCES, default=None, help="only answers of this source")
     der.add_argument("--min-count", type=int, default=2, help="keep labels given this often")
     der.add_argument(
         "--write", action="store_true", help="replace the lake's labels table with the result"

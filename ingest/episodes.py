@@ -26,7 +26,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from affordlake import tables
-from affordlake.atomic import is_temporary, write_text
+from affordlake.atomic import write_text
 from affordlake.ingest.episode_rows import episode_row
 from affordlake.ingest.mcap_scan import ScanError, episode_metadata
 from affordlake.lake import Lake
@@ -66,15 +66,6 @@ class _Seen:
     row: dict | None = None
     object_row: dict | None = None
     error: str | None = None
-
-
-def episode_files(lake: Lake) -> list[Path]:
-    """Every episode MCAP of the lake (``episodes/<object_id>/<episode_id>.mcap``)."""
-    if not lake.episodes_dir.is_dir():
-        return []
-    return sorted(
-        p for p in lake.episodes_dir.rglob("*.mcap") if p.is_file() and not is_temporary(p)
-    )
 
 
 def _scan(path: Path, seen: _Seen, known_sha: str | None, now: datetime) -> _Seen:
@@ -171,7 +162,7 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
         }
         by_id = {r["episode_id"]: r["mcap_path"] for r in by_path.values()}
         cache = _load_cache(lake)
-        files = episode_files(lake)
+        files = lake.episode_files()
         report.files = len(files)
         todo: list[tuple[Path, _Seen, str | None]] = []
         new_cache: dict[str, list] = {}

@@ -28,11 +28,10 @@ from affordlake.ingest.mturk import read_mturk
 from affordlake.ingest.pseudonym import lake_key, pseudonym
 from affordlake.ingest.validate import judge
 from affordlake.lake import Lake
-from affordlake.schemas.interchange import SOURCES
+from affordlake.schemas.interchange import INPUT_FORMATS, SOURCES
 from affordlake.schemas.vocabulary import lake_vocabulary
 from affordlake.tables import lake_lock
 
-FORMATS = ("csv", "jsonl", "mturk")
 SHOWN_MESSAGES = 20
 
 
@@ -99,8 +98,8 @@ def ingest_responses(
     """
     lake = Lake(Path(lake_root))
     path = Path(path)
-    if fmt not in FORMATS:
-        raise AffordlakeError(f"unknown format {fmt!r} (expected {' | '.join(FORMATS)})")
+    if fmt not in INPUT_FORMATS:
+        raise AffordlakeError(f"unknown format {fmt!r} (expected {' | '.join(INPUT_FORMATS)})")
     if source is not None and source not in SOURCES:
         raise AffordlakeError(f"--source {source!r}: expected {' | '.join(SOURCES)}")
     try:

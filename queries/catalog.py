@@ -31,6 +31,8 @@ CONTRACT_PARAMS: dict[str, object] = {
 }
 
 PARAM_TYPES = ("INTEGER", "DOUBLE", "BOOLEAN", "VARCHAR")
+# The figures plots.py draws, each from the query of its name.
+FIGURES = ("label_frequencies", "cooccurrence", "cp_matrix", "hierarchy")
 
 _PARAM = re.compile(r"^@param\s+(\w+)\s+(\w+)\s*=\s*(.+?)\s*:\s*(.*)$")
 _MATRIX = re.compile(r"^@matrix\s+(\w+)\s*$")

@@ -9,10 +9,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from affordlake.cli_args import add_format, add_lake, required_lake
 from affordlake.errors import AffordlakeError
-
-FORMATS = ("table", "csv", "json", "parquet")
-PLOTS = ("label_frequencies", "cooccurrence", "cp_matrix", "hierarchy", "all")
+from affordlake.queries.catalog import FIGURES
 
 
 def _param(text: str) -> tuple[str, str]:
@@ -26,19 +25,8 @@ def _params(pairs: list[tuple[str, str]] | None) -> dict[str, str]:
     return dict(pairs or [])
 
 
-def _lake(args: argparse.Namespace) -> Path:
-    if not args.lake:
-        raise AffordlakeError("--lake DIR is required")
-    lake = Path(args.lake)
-    if not lake.is_dir():
-        raise AffordlakeError(f"--lake {lake}: no such folder")
-    return lake
-
-
 def _output_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--format", choices=FORMATS, default="table", help="output format (default table)"
-    )
+    add_format(p)
     p.add_argument("--out", type=Path, help="write to FILE (atomically) instead of stdout")
 
 
@@ -51,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "`affordlake query --list` shows the queries and their parameters.",
     )
     p.add_argument("name", nargs="?", help="query name (see --list)")
-    p.add_argument("--lake", help="lake folder")
+    add_lake(p, required=False)
     p.add_argument(
         "--list", action="store_true", help="list the queries, their parameters and defaults"
     )
@@ -77,8 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Figures of the paper's Sec. V-B from a lake: label_frequencies (Fig. 5), "
         "cooccurrence (Fig. 6), cp_matrix (Fig. 7), hierarchy (Fig. 8) or all.",
     )
-    p.add_argument("name", choices=PLOTS, help="which figure (all: every one)")
-    p.add_argument("--lake", help="lake folder")
+    p.add_argument("name", choices=(*FIGURES, "all"), help="which figure (all: every one)")
+    add_lake(p)
     p.add_argument("--out", type=Path, required=True, help="folder for NAME.png and NAME.svg")
     p.add_argument(
         "--param",
@@ -101,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(episodes, responses, response_labels, labels, participants, objects, ...).",
     )
     p.add_argument("query", help='the SQL, e.g. "SELECT count(*) FROM episodes"')
-    p.add_argument("--lake", help="lake folder")
+    add_lake(p)
     _output_options(p)
     p.set_defaults(func=run_sql_command)
 
@@ -132,7 +120,7 @@ def run_query_command(args: argparse.Namespace) -> int:
     from affordlake.queries.output import emit, to_wide
     from affordlake.queries.runner import run_query
 
-    table = run_query(_lake(args), args.name, _params(args.param))
+    table = run_query(required_lake(args), args.name, _params(args.param))
     if args.wide:
         if not query.matrix_value:
             raise AffordlakeError(
@@ -147,7 +135,7 @@ def run_sql_command(args: argparse.Namespace) -> int:
     from affordlake.queries.output import emit
     from affordlake.queries.runner import run_sql
 
-    emit(run_sql(_lake(args), args.query), args.format, args.out)
+    emit(run_sql(args.lake, args.query), args.format, args.out)
     return 0
 
 
@@ -160,7 +148,7 @@ def run_plot_command(args: argparse.Namespace) -> int:
         raise AffordlakeError(
             f"--thresholds {args.thresholds!r}: expected numbers like 0.5,0.7"
         ) from None
-    written = write_plots(_lake(args), args.name, args.out, _params(args.param), thresholds)
+    written = write_plots(args.lake, args.name, args.out, _params(args.param), thresholds)
     for path in written:
         print(path)
     return 0

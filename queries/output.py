@@ -17,9 +17,8 @@ from pathlib import Path
 import pyarrow as pa
 
 from affordlake.atomic import atomic_open, atomic_path
+from affordlake.cli_args import FORMATS
 from affordlake.errors import AffordlakeError
-
-FORMATS = ("table", "csv", "json", "parquet")
 
 
 def to_wide(table: pa.Table, value: str = "value") -> pa.Table:

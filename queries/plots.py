@@ -24,12 +24,10 @@ from matplotlib.figure import Figure  # noqa: E402
 from affordlake.atomic import atomic_path  # noqa: E402
 from affordlake.errors import AffordlakeError  # noqa: E402
 from affordlake.lake import Lake  # noqa: E402
-from affordlake.queries.catalog import get_query  # noqa: E402
+from affordlake.queries.catalog import FIGURES, get_query  # noqa: E402
 from affordlake.queries.connection import connect  # noqa: E402
 from affordlake.queries.hierarchy_graph import hierarchy_graph, layered_positions  # noqa: E402
 from affordlake.queries.runner import run_query  # noqa: E402
-
-NAMES = ("label_frequencies", "cooccurrence", "cp_matrix", "hierarchy")
 
 
 def _params_for(name: str, params: dict[str, object]) -> dict[str, object]:
@@ -144,9 +142,9 @@ def write_plots(
 ) -> list[Path]:
     """Draw ``name`` (or ``all``) into ``out_dir`` as NAME.png and NAME.svg; returns the files."""
     params = dict(params or {})
-    names = NAMES if name == "all" else (name,)
-    if any(n not in NAMES for n in names):
-        raise AffordlakeError(f"unknown plot {name!r} (plots: {', '.join(NAMES)}, all)")
+    names = FIGURES if name == "all" else (name,)
+    if any(n not in FIGURES for n in names):
+        raise AffordlakeError(f"unknown plot {name!r} (plots: {', '.join(FIGURES)}, all)")
     known = {p.name for n in names for p in get_query(n).params}
     for key in params:
         if key not in known:

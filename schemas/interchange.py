@@ -6,6 +6,7 @@ a platform's CSV) writes and the responses ingest reads.
 
 from __future__ import annotations
 
+INPUT_FORMATS = ("csv", "jsonl", "mturk")  # the files ingest responses reads
 SOURCES = ("simulated", "web", "mturk", "in_the_wild")
 TRUE_WORDS = ("true", "yes", "1")
 FALSE_WORDS = ("false", "no", "0")

@@ -20,9 +20,8 @@ from affordlake.atomic import is_temporary
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.sim_logger.catalog import ObjectSpec, load_catalog, select
+from affordlake.sim_logger.choices import RENDERERS
 from affordlake.sim_logger.episode import EpisodeFailure, SimParams, episode_id
-
-RENDERERS = ("tiny", "egl")
 
 
 @dataclass

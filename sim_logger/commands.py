@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from affordlake.cli_args import add_lake
+from affordlake.sim_logger.choices import RENDERERS
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add this part's subcommands."""
@@ -14,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Simulate random push actions on the YCB objects with PyBullet; "
         "one MCAP log (and one MP4) per episode. Rerunning resumes.",
     )
-    p.add_argument("--lake", required=True, type=Path, help="lake folder (created if missing)")
+    add_lake(p, create=True)
     p.add_argument(
         "--objects",
         default="all",
@@ -34,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--renderer",
-        choices=("tiny", "egl"),
+        choices=RENDERERS,
         default="tiny",
         help="TinyRenderer (CPU) or PyBullet's eglRenderer plugin (GPU EGL, or Mesa llvmpipe)",
     )

@@ -9,16 +9,15 @@ participant by how consistent they are with the others).
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from collections import Counter, defaultdict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
-from affordlake.atomic import write_text
+from affordlake.atomic import write_csv
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.survey.dawid_skene import dawid_skene
@@ -81,6 +80,47 @@ def _responses(lake: Lake, source: str | None) -> list[dict]:
     return [dict(zip(names, row, strict=True)) for row in cur.fetchall()]
 
 
+def _majority_vote(rows: list[dict], labels: list[str]) -> dict[str, dict]:
+    """Episode id -> its ``episode_labels`` row: the lake's majority vote, run on these rows.
+
+    The rows stand in for the lake's tables in an in-memory DuckDB, so the vote
+    is the one ``queries/episode_labels.sql`` defines (strict majority of the
+    answers; canonical ties go to the earlier label in survey order).
+    """
+    import duckdb
+
+    from affordlake.queries.runner import run_query
+
+    ids = [f"r{i}" for i in range(len(rows))]
+    con = duckdb.connect(":memory:")
+    con.register(
+        "responses",
+        pa.table(
+            {
+                "response_id": ids,
+                "episode_id": [r["episode_id"] for r in rows],
+                "canonical_label": [r["canonical_label"] for r in rows],
+                "passed_quality_checks": [True] * len(rows),
+            }
+        ),
+    )
+    ticks = [(rid, lb) for rid, r in zip(ids, rows, strict=True) for lb in r["valid"]]
+    con.register(
+        "response_labels",
+        pa.table(
+            {"response_id": [t[0] for t in ticks], "label": [t[1] for t in ticks]},
+            schema=pa.schema([("response_id", pa.string()), ("label", pa.string())]),
+        ),
+    )
+    con.register("labels", pa.table({"label_id": labels, "label_order": list(range(len(labels)))}))
+    con.register(
+        "episodes",
+        pa.table({"episode_id": pa.array([], pa.string()), "object_id": pa.array([], pa.string())}),
+    )
+    result = run_query(None, "episode_labels", {"passed_only": True}, con=con)
+    return {r["episode_id"]: r for r in result.to_pylist()}
+
+
 def agreement(rows: list[dict], labels: list[str], source: str | None = None) -> AgreementReport:
     """The report for answer rows (episode_id, participant_id, canonical_label, valid)."""
     by_episode: dict[str, list[dict]] = defaultdict(list)
@@ -106,25 +146,23 @@ def agreement(rows: list[dict], labels: list[str], source: str | None = None) ->
         for r in rs
     ]
     ds = dawid_skene(ds_rows, labels) if ds_rows else None
+    majority = _majority_vote(rows, labels)
     per_episode = []
     for eid in sorted(by_episode):
         rs = by_episode[eid]
-        votes = Counter(r["canonical_label"] for r in rs)
-        top = max(votes.values())
-        leaders = [lb for lb in labels if votes.get(lb) == top]
+        voted = majority[eid]
+        top = voted["canonical_votes"]
         in_ds = ds is not None and eid in ds.labels
         per_episode.append(
             EpisodeLabel(
                 episode_id=eid,
                 responses=len(rs),
-                majority=leaders[0],
+                majority=voted["canonical_label"],
                 majority_share=top / len(rs),
-                tie=len(leaders) > 1,
+                tie=sum(n == top for n in Counter(r["canonical_label"] for r in rs).values()) > 1,
                 dawid_skene=ds.labels[eid] if in_ds else None,
                 dawid_skene_p=ds.posteriors[eid][ds.labels[eid]] if in_ds else None,
-                valid_majority=[
-                    lb for lb in labels if sum(lb in r["valid"] for r in rs) > len(rs) / 2
-                ],
+                valid_majority=voted["labels"],
             )
         )
     return AgreementReport(
@@ -150,15 +188,11 @@ def agreement_report(
         )
     report = agreement(rows, [lb.label_id for lb in load_labels(lake)], source)
     if out is not None:
-        buf = io.StringIO()
-        names = list(asdict(report.per_episode[0]))
-        writer = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
-        writer.writeheader()
-        for ep in report.per_episode:
-            row = asdict(ep)
-            row["valid_majority"] = ";".join(ep.valid_majority)
-            writer.writerow(row)
-        write_text(Path(out), buf.getvalue())
+        rows = [
+            asdict(ep) | {"valid_majority": ";".join(ep.valid_majority)}
+            for ep in report.per_episode
+        ]
+        write_csv(Path(out), list(rows[0]), rows)
     return report
 
 

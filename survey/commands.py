@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import os
 
+from affordlake.cli_args import add_lake
+from affordlake.schemas.interchange import SOURCES
+
 
 def _attention_check(text: str) -> tuple[str, frozenset[str]]:
     episode, sep, labels = text.partition("=")
@@ -21,13 +24,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate", help="label the lake's episodes with a simulated crowd (a stand-in for people)"
     )
-    p.add_argument("--lake", required=True, help="lake folder (episodes already simulated)")
+    add_lake(p)
     p.add_argument("--responses", type=int, default=448, help="number of answers (paper: 448)")
     p.add_argument("--seed", type=int, default=0, help="the crowd's seed (same seed, same answers)")
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("serve", help="run the web survey (FastAPI + uvicorn)")
-    p.add_argument("--lake", required=True)
+    add_lake(p)
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument(
@@ -50,19 +53,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_serve)
 
     p = sub.add_parser("export", help="ingest the web survey's new answers into the lake")
-    p.add_argument("--lake", required=True)
+    add_lake(p)
     p.add_argument("--allow-rejects", action="store_true")
     p.set_defaults(func=_export)
 
     p = sub.add_parser("hit", help="write an MTurk HIT input CSV and question template")
-    p.add_argument("--lake", required=True)
+    add_lake(p)
     p.add_argument("--out", required=True, help="folder for hit-input.csv and hit-template.html")
     p.add_argument("--video-base-url", required=True, help="where the lake's videos/ are hosted")
     p.set_defaults(func=_hit)
 
     p = sub.add_parser("agreement", help="Krippendorff's alpha and aggregated labels per episode")
-    p.add_argument("--lake", required=True)
-    p.add_argument("--source", default=None, help="only responses of this source")
+    add_lake(p)
+    p.add_argument("--source", choices=SOURCES, default=None, help="only responses of this source")
     p.add_argument("--out", default=None, help="write the aggregated labels here as CSV")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_agreement)

@@ -10,15 +10,12 @@ same answers, bit for bit.
 
 from __future__ import annotations
 
-import csv
-import io
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 
-from affordlake.atomic import is_temporary, write_text
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.interchange import FIELDS
@@ -51,11 +48,7 @@ class CrowdSummary:
 
 
 def _episode_files(lake: Lake) -> dict[str, Path]:
-    files = {}
-    for path in sorted(lake.episodes_dir.glob("*/*.mcap")):
-        if not is_temporary(path):
-            files[path.stem] = path
-    return files
+    return {path.stem: path for path in lake.episode_files()}
 
 
 def _known_episodes(lake: Lake) -> set[str] | None:
@@ -146,16 +139,15 @@ def crowd_rows(
 
 def write_csv(rows: list[dict], path: Path) -> None:
     """Rows in the interchange CSV (valid labels ``;``-separated, booleans true/false)."""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        out = dict(row)
-        out["valid_labels"] = ";".join(row["valid_labels"])
-        for key in ("english_first", "passed_quality_checks"):
-            out[key] = "true" if row[key] else "false"
-        writer.writerow(out)
-    write_text(path, buf.getvalue())
+    write_csv(path, FIELDS, (_csv_row(row) for row in rows))
+
+
+def _csv_row(row: dict) -> dict:
+    out = dict(row)
+    out["valid_labels"] = ";".join(row["valid_labels"])
+    for key in ("english_first", "passed_quality_checks"):
+        out[key] = "true" if row[key] else "false"
+    return out
 
 
 def _existing_response_ids(lake: Lake) -> set[str]:

@@ -7,12 +7,10 @@ it as one ``Answer.taskAnswers`` column whose shape is documented in
 
 from __future__ import annotations
 
-import csv
 import html
-import io
 from pathlib import Path
 
-from affordlake.atomic import write_text
+from affordlake.atomic import write_csv, write_text
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.survey.form_html import package_text, with_demographics
@@ -54,11 +52,7 @@ def write_hit(lake_root: Path | str, out_dir: Path | str, video_base_url: str) -
     if not rows:
         raise AffordlakeError(f"{lake.videos_dir}: no episode videos to put in HITs")
     out = Path(out_dir)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=HIT_INPUT_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
     csv_path, html_path = out / "hit-input.csv", out / "hit-template.html"
-    write_text(csv_path, buf.getvalue())
+    write_csv(csv_path, HIT_INPUT_COLUMNS, rows)
     write_text(html_path, render_template(load_labels(lake)))
     return [csv_path, html_path]

@@ -9,7 +9,7 @@ import pytest
 
 from affordlake import tables
 from affordlake.cli import main
-from affordlake.ingest.episodes import episode_files, ingest_episodes
+from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.mcap_scan import ScanError, episode_metadata
 from affordlake.lake import Lake
 from affordlake.queries.connection import connect
@@ -25,7 +25,7 @@ def lake(sim_lake, tmp_path):
 
 
 def test_counts_match_the_files_and_rerun_adds_nothing(lake):
-    files = episode_files(lake)
+    files = lake.episode_files()
     assert files, "the sim_lake fixture has episodes"
     report = ingest_episodes(lake.root)
     assert (report.added, report.errors) == (len(files), [])
@@ -52,7 +52,7 @@ def test_counts_match_the_files_and_rerun_adds_nothing(lake):
 def test_rows_hold_the_metadata_and_derived_features(lake):
     ingest_episodes(lake.root)
     rows = {r["episode_id"]: r for r in tables.read_table(lake, "episodes").to_pylist()}
-    for path in episode_files(lake):
+    for path in lake.episode_files():
         meta = read_metadata(path)
         row = rows[meta["episode_id"]]
         effect = [float(x) for x in meta["effect"].strip("[]").split(",")]
@@ -69,7 +69,7 @@ def test_rows_hold_the_metadata_and_derived_features(lake):
 
 
 def test_truncated_and_garbage_files_are_reported_and_the_rest_ingest(lake, capsys):
-    files = episode_files(lake)
+    files = lake.episode_files()
     victim = files[0]
     data = victim.read_bytes()
     victim.write_bytes(data[: len(data) // 2])
@@ -98,7 +98,7 @@ def test_flipped_byte_in_the_summary_is_caught():
 
 
 def test_summary_crc_mismatch_is_corrupt(lake):
-    path = episode_files(lake)[0]
+    path = lake.episode_files()[0]
     data = bytearray(path.read_bytes())
     data[-40] ^= 0xFF  # inside the summary section, before the footer
     with pytest.raises(ScanError, match="corrupt"):
@@ -107,7 +107,7 @@ def test_summary_crc_mismatch_is_corrupt(lake):
 
 def test_file_under_another_episodes_name_is_reported_and_the_row_kept(lake):
     ingest_episodes(lake.root)
-    a, b = episode_files(lake)[:2]
+    a, b = lake.episode_files()[:2]
     before = tables.read_table(lake, "episodes")
     shutil.copyfile(b, a)  # a's name, b's content (and b's episode id)
     report = ingest_episodes(lake.root)
@@ -118,7 +118,7 @@ def test_file_under_another_episodes_name_is_reported_and_the_row_kept(lake):
 
 def test_resimulated_file_replaces_the_row(lake):
     ingest_episodes(lake.root)
-    path = episode_files(lake)[0]
+    path = lake.episode_files()[0]
     old = tables.read_table(lake, "episodes").to_pylist()
     # Re-simulated: the same episode written again with one changed metadata value.
     from mcap.reader import make_reader
@@ -155,7 +155,7 @@ def test_resimulated_file_replaces_the_row(lake):
 
 
 def test_crash_before_the_commit_leaves_tables_unchanged(lake, monkeypatch):
-    files = episode_files(lake)
+    files = lake.episode_files()
     files[0].unlink()
     ingest_episodes(lake.root)
     before = tables.load_manifest(lake)

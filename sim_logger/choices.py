@@ -1,0 +1,6 @@
+"""What ``simulate`` lets a user choose, kept free of imports so the CLI can offer it."""
+
+from __future__ import annotations
+
+# PyBullet's CPU TinyRenderer, or its eglRenderer plugin (GPU EGL, or Mesa llvmpipe).
+RENDERERS = ("tiny", "egl")
