@@ -149,6 +149,16 @@ def _load_cache(lake: Lake) -> dict:
         return {}
 
 
+@dataclass
+class _Found:
+    """What a scan turned up: new rows, objects, unreadable files, rows to replace."""
+
+    rows: list[dict] = field(default_factory=list)
+    objects: dict[str, dict] = field(default_factory=dict)
+    errors: dict[str, _Seen] = field(default_factory=dict)
+    replaced_ids: set[str] = field(default_factory=set)
+
+
 def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> EpisodeIngestReport:
     """Scan the lake's episode MCAPs into its tables; see the module doc for the rules."""
     lake = Lake(Path(lake_root))
@@ -160,96 +170,138 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
             r["mcap_path"]: r
             for r in existing.select(["mcap_path", "episode_id", "mcap_sha256"]).to_pylist()
         }
-        by_id = {r["episode_id"]: r["mcap_path"] for r in by_path.values()}
-        cache = _load_cache(lake)
         files = lake.episode_files()
         report.files = len(files)
-        todo: list[tuple[Path, _Seen, str | None]] = []
         new_cache: dict[str, list] = {}
-        for path in files:
-            st = path.stat()
-            seen = _Seen(rel=_rel(lake, path), size=st.st_size, mtime_ns=st.st_mtime_ns)
-            known = by_path.get(seen.rel, {}).get("mcap_sha256")
-            hit = cache.get(seen.rel)
-            if known and hit == [seen.size, seen.mtime_ns, known]:
-                report.unchanged += 1
-                new_cache[seen.rel] = hit
-                continue
-            todo.append((path, seen, known))
+        todo = _plan(lake, files, by_path, _load_cache(lake), new_cache, report)
         scanned = _scan_all(todo, now, workers or os.cpu_count() or 1)
-
-        rows: list[dict] = []
-        objects: dict[str, dict] = {}
-        errors: dict[str, _Seen] = {}
-        replaced_ids: set[str] = set()
-        claimed: dict[str, str] = {}
-        for seen in scanned:
-            if seen.error is None and seen.row is None:  # same sha256 as its row
-                report.unchanged += 1
-                new_cache[seen.rel] = [seen.size, seen.mtime_ns, seen.sha256]
-                continue
-            if seen.row is not None:
-                eid = seen.row["episode_id"]
-                other = claimed.get(eid) or by_id.get(eid)
-                if other is not None and other != seen.rel and Path(lake.root / other).exists():
-                    seen.error = f"episode_id {eid!r} already comes from {other}"
-                    seen.row = None
-            if seen.error is not None:
-                errors[seen.rel] = seen
-                continue
-            eid = seen.row["episode_id"]
-            claimed[eid] = seen.rel
-            old_id = by_path.get(seen.rel, {}).get("episode_id")
-            if eid in by_id or old_id is not None:
-                replaced_ids.update(x for x in (eid if eid in by_id else None, old_id) if x)
-                report.replaced += 1
-            else:
-                report.added += 1
-            rows.append(seen.row)
-            objects[seen.object_row["object_id"]] = seen.object_row
-            new_cache[seen.rel] = [seen.size, seen.mtime_ns, seen.sha256]
-
+        found = _reconcile(lake, scanned, by_path, new_cache, report)
         on_disk = {_rel(lake, p) for p in files}
         report.missing = sum(1 for p in by_path if p not in on_disk)
-        report.errors = sorted((s.rel, s.error) for s in errors.values())
-
-        append: dict[str, pa.Table] = {}
-        replace: dict[str, pa.Table] = {}
-        new_rows = pa.Table.from_pylist(rows, schema=EPISODES.schema)
-        if replaced_ids:
-            keep = existing.filter(
-                pc.invert(pc.is_in(existing["episode_id"], pa.array(sorted(replaced_ids))))
-            )
-            replace["episodes"] = pa.concat_tables([keep, new_rows])
-        elif rows:
-            append["episodes"] = new_rows
-        old_objects = tables.read_table(lake, "objects")
-        merged = {r["object_id"]: r for r in old_objects.to_pylist()}
-        if any(merged.get(k) != v for k, v in objects.items()):
-            merged.update(objects)
-            replace["objects"] = pa.Table.from_pylist(
-                [merged[k] for k in sorted(merged)], schema=OBJECTS.schema
-            )
-        report.objects = len(merged)
-        old_errors = {r["path"]: r for r in tables.read_table(lake, "ingest_errors").to_pylist()}
-        error_rows = []
-        for rel, reason in report.errors:
-            old = old_errors.get(rel)
-            same = old and old["reason"] == reason and old["file_bytes"] == errors[rel].size
-            error_rows.append(
-                old
-                if same
-                else {"path": rel, "reason": reason, "file_bytes": errors[rel].size, "seen_at": now}
-            )
-        if sorted(old_errors) != sorted(r["path"] for r in error_rows) or any(
-            old_errors.get(r["path"]) != r for r in error_rows
-        ):
-            replace["ingest_errors"] = pa.Table.from_pylist(error_rows, schema=INGEST_ERRORS.schema)
-        labels, new_labels = lake_vocabulary(tables.read_table(lake, "labels"))
-        if new_labels:
-            replace["labels"] = labels
+        report.errors = sorted((s.rel, s.error) for s in found.errors.values())
+        append, replace = _changes(lake, existing, found, report, now)
         if append or replace:
             tables.commit(lake, append=append, replace=replace)
         lake.cache_dir.mkdir(parents=True, exist_ok=True)
         write_text(lake.cache_dir / CACHE_NAME, json.dumps(new_cache, sort_keys=True))
     return report
+
+
+def _plan(
+    lake: Lake,
+    files: list[Path],
+    by_path: dict[str, dict],
+    cache: dict,
+    new_cache: dict[str, list],
+    report: EpisodeIngestReport,
+) -> list[tuple[Path, _Seen, str | None]]:
+    """The files to read: all but those whose (size, mtime, sha256) the cache vouches for."""
+    todo: list[tuple[Path, _Seen, str | None]] = []
+    for path in files:
+        st = path.stat()
+        seen = _Seen(rel=_rel(lake, path), size=st.st_size, mtime_ns=st.st_mtime_ns)
+        known = by_path.get(seen.rel, {}).get("mcap_sha256")
+        hit = cache.get(seen.rel)
+        if known and hit == [seen.size, seen.mtime_ns, known]:
+            report.unchanged += 1
+            new_cache[seen.rel] = hit
+            continue
+        todo.append((path, seen, known))
+    return todo
+
+
+def _reconcile(
+    lake: Lake,
+    scanned: list[_Seen],
+    by_path: dict[str, dict],
+    new_cache: dict[str, list],
+    report: EpisodeIngestReport,
+) -> _Found:
+    """Scanned files against the rows: unchanged, added, replacing a row, or an error.
+
+    An episode id claimed by two files that both exist is an error for the later one.
+    """
+    by_id = {r["episode_id"]: r["mcap_path"] for r in by_path.values()}
+    found = _Found()
+    claimed: dict[str, str] = {}
+    for seen in scanned:
+        if seen.error is None and seen.row is None:  # same sha256 as its row
+            report.unchanged += 1
+            new_cache[seen.rel] = [seen.size, seen.mtime_ns, seen.sha256]
+            continue
+        if seen.row is not None:
+            eid = seen.row["episode_id"]
+            other = claimed.get(eid) or by_id.get(eid)
+            if other is not None and other != seen.rel and Path(lake.root / other).exists():
+                seen.error = f"episode_id {eid!r} already comes from {other}"
+                seen.row = None
+        if seen.error is not None:
+            found.errors[seen.rel] = seen
+            continue
+        eid = seen.row["episode_id"]
+        claimed[eid] = seen.rel
+        old_id = by_path.get(seen.rel, {}).get("episode_id")
+        if eid in by_id or old_id is not None:
+            found.replaced_ids.update(x for x in (eid if eid in by_id else None, old_id) if x)
+            report.replaced += 1
+        else:
+            report.added += 1
+        found.rows.append(seen.row)
+        found.objects[seen.object_row["object_id"]] = seen.object_row
+        new_cache[seen.rel] = [seen.size, seen.mtime_ns, seen.sha256]
+    return found
+
+
+def _changes(
+    lake: Lake, existing: pa.Table, found: _Found, report: EpisodeIngestReport, now: datetime
+) -> tuple[dict[str, pa.Table], dict[str, pa.Table]]:
+    """(append, replace) for one commit: episodes, objects, ingest_errors, a first vocabulary."""
+    append: dict[str, pa.Table] = {}
+    replace: dict[str, pa.Table] = {}
+    new_rows = pa.Table.from_pylist(found.rows, schema=EPISODES.schema)
+    if found.replaced_ids:
+        keep = existing.filter(
+            pc.invert(pc.is_in(existing["episode_id"], pa.array(sorted(found.replaced_ids))))
+        )
+        replace["episodes"] = pa.concat_tables([keep, new_rows])
+    elif found.rows:
+        append["episodes"] = new_rows
+    old_objects = tables.read_table(lake, "objects")
+    merged = {r["object_id"]: r for r in old_objects.to_pylist()}
+    if any(merged.get(k) != v for k, v in found.objects.items()):
+        merged.update(found.objects)
+        replace["objects"] = pa.Table.from_pylist(
+            [merged[k] for k in sorted(merged)], schema=OBJECTS.schema
+        )
+    report.objects = len(merged)
+    errors = _error_rows(lake, found.errors, report, now)
+    if errors is not None:
+        replace["ingest_errors"] = errors
+    labels, new_labels = lake_vocabulary(tables.read_table(lake, "labels"))
+    if new_labels:
+        replace["labels"] = labels
+    return append, replace
+
+
+def _error_rows(
+    lake: Lake, errors: dict[str, _Seen], report: EpisodeIngestReport, now: datetime
+) -> pa.Table | None:
+    """The new ``ingest_errors`` (the latest scan's), or None when they are as they were.
+
+    A file still failing the same way keeps its row (and its first ``seen_at``).
+    """
+    old_errors = {r["path"]: r for r in tables.read_table(lake, "ingest_errors").to_pylist()}
+    rows = []
+    for rel, reason in report.errors:
+        old = old_errors.get(rel)
+        same = old and old["reason"] == reason and old["file_bytes"] == errors[rel].size
+        rows.append(
+            old
+            if same
+            else {"path": rel, "reason": reason, "file_bytes": errors[rel].size, "seen_at": now}
+        )
+    if sorted(old_errors) == sorted(r["path"] for r in rows) and all(
+        old_errors.get(r["path"]) == r for r in rows
+    ):
+        return None
+    return pa.Table.from_pylist(rows, schema=INGEST_ERRORS.schema)

@@ -112,67 +112,21 @@ def ingest_responses(
         batches = tables.read_table(lake, "ingest_batches")
         previous = batches.filter(pc.equal(batches["batch_id"], batch_id)).to_pylist()
         if previous and previous[-1]["status"] == "committed":
-            old = previous[-1]
-            report.already_ingested = True
-            report.input_rows = old["input_rows"]
-            report.note = (
-                f"{old['accepted']} accepted, {old['rejected']} rejected"
-                f" on {old['ingested_at']:%Y-%m-%d %H:%M:%S} UTC"
-            )
-            return report
+            return _already_ingested(report, previous[-1])
         key = lake_key(lake)
 
         def pseudonymise(raw_id: str, row_source: str) -> str:
             return pseudonym(key, raw_id, simulated=row_source == "simulated")
 
         batch = _read(path, fmt, pseudonymise, key, source)
+        _check_source_given(batch, path, fmt, source)
         labels, new_labels = lake_vocabulary(tables.read_table(lake, "labels"))
-        judged = judge(
-            batch,
-            vocabulary=labels["label_id"].to_pylist(),
-            episodes=tables.read_table(lake, "episodes", ["episode_id"]),
-            existing_responses=tables.read_table(
-                lake,
-                "responses",
-                ["response_id", "batch_id", "participant_id", "episode_id", "source"],
-            ),
-            existing_participants=tables.read_table(lake, "participants", ["participant_id"]),
-            pseudonymise=pseudonymise,
-            default_source=source,
-            batch_id=batch_id,
-        )
+        judged = _judge(lake, batch, labels, pseudonymise, source, batch_id)
         now = datetime.now(UTC)
         rejected = _rejected_table(batch, judged.rejected, batch_id, path.name, now)
-        report.input_rows = batch.input_rows
-        report.accepted = judged.responses.num_rows
-        report.rejected = rejected.num_rows
-        report.skipped_rejected_assignments = batch.skipped
-        report.participants_added = judged.participants.num_rows
-        report.ignored_columns = batch.ignored_columns
-        report.messages = [
-            f"{path}:{r['line']}: {r['field'] or 'row'}: {r['reason']}"
-            for r in rejected.slice(0, SHOWN_MESSAGES).to_pylist()
-        ]
+        _count(report, batch, judged, rejected, path)
         take = allow_rejects or rejected.num_rows == 0
-        status = "committed" if take else "refused"
-        batch_row = _batch_row(report, content, status, now)
-        append: dict[str, pa.Table] = {}
-        replace: dict[str, pa.Table] = {
-            "ingest_batches": pa.concat_tables(
-                [
-                    batches.filter(pc.not_equal(batches["batch_id"], batch_id)),
-                    tables.conform("ingest_batches", batch_row),
-                ]
-            )
-        }
-        if previous:  # a refused batch tried again: its old rejects give way to the new ones
-            old_rejects = tables.read_table(lake, "rejected_responses")
-            keep = old_rejects.filter(pc.not_equal(old_rejects["batch_id"], batch_id))
-            replace["rejected_responses"] = pa.concat_tables(
-                [keep, tables.conform("rejected_responses", rejected)]
-            )
-        else:
-            append["rejected_responses"] = rejected
+        append, replace = _plan(lake, report, content, batches, previous, rejected, now, take)
         if take:
             append |= {
                 "responses": judged.responses,
@@ -191,6 +145,94 @@ def ingest_responses(
         )
         report.committed = take
     return report
+
+
+def _already_ingested(report: IngestReport, old: dict) -> IngestReport:
+    """A rerun of a committed batch: nothing to do, the report says what the first run did."""
+    report.already_ingested = True
+    report.input_rows = old["input_rows"]
+    report.note = (
+        f"{old['accepted']} accepted, {old['rejected']} rejected"
+        f" on {old['ingested_at']:%Y-%m-%d %H:%M:%S} UTC"
+    )
+    return report
+
+
+def _check_source_given(batch: RawBatch, path: Path, fmt: str, source: str | None) -> None:
+    """A file none of whose rows can have a source is refused once, at the file."""
+    if source is not None or fmt == "mturk" or batch.input_rows == 0:
+        return
+    column = batch.rows["source"]
+    blank = pc.equal(pc.utf8_trim_whitespace(column.fill_null("")), "")
+    if fmt == "csv" and "source" not in batch.raw_columns or pc.all(blank).as_py():
+        raise AffordlakeError(
+            f"{path}: no source column and no --source: add a source column"
+            f" ({' | '.join(SOURCES)}) or pass --source for rows without one"
+        )
+
+
+def _judge(lake: Lake, batch: RawBatch, labels: pa.Table, pseudonymise, source, batch_id: str):
+    """The validator's verdict on ``batch`` against the lake's current tables."""
+    return judge(
+        batch,
+        vocabulary=labels["label_id"].to_pylist(),
+        episodes=tables.read_table(lake, "episodes", ["episode_id"]),
+        existing_responses=tables.read_table(
+            lake,
+            "responses",
+            ["response_id", "batch_id", "participant_id", "episode_id", "source"],
+        ),
+        existing_participants=tables.read_table(lake, "participants", ["participant_id"]),
+        pseudonymise=pseudonymise,
+        default_source=source,
+        batch_id=batch_id,
+    )
+
+
+def _count(report: IngestReport, batch: RawBatch, judged, rejected: pa.Table, path: Path) -> None:
+    report.input_rows = batch.input_rows
+    report.accepted = judged.responses.num_rows
+    report.rejected = rejected.num_rows
+    report.skipped_rejected_assignments = batch.skipped
+    report.participants_added = judged.participants.num_rows
+    report.ignored_columns = batch.ignored_columns
+    report.messages = [
+        f"{path}:{r['line']}: {r['field'] or 'row'}: {r['reason']}"
+        for r in rejected.slice(0, SHOWN_MESSAGES).to_pylist()
+    ]
+
+
+def _plan(
+    lake: Lake,
+    report: IngestReport,
+    content: bytes,
+    batches: pa.Table,
+    previous: list[dict],
+    rejected: pa.Table,
+    now: datetime,
+    take: bool,
+) -> tuple[dict[str, pa.Table], dict[str, pa.Table]]:
+    """(append, replace) for the batch record and the rejects; the caller adds the rows."""
+    status = "committed" if take else "refused"
+    batch_row = _batch_row(report, content, status, now)
+    append: dict[str, pa.Table] = {}
+    replace: dict[str, pa.Table] = {
+        "ingest_batches": pa.concat_tables(
+            [
+                batches.filter(pc.not_equal(batches["batch_id"], report.batch_id)),
+                tables.conform("ingest_batches", batch_row),
+            ]
+        )
+    }
+    if previous:  # a refused batch tried again: its old rejects give way to the new ones
+        old_rejects = tables.read_table(lake, "rejected_responses")
+        keep = old_rejects.filter(pc.not_equal(old_rejects["batch_id"], report.batch_id))
+        replace["rejected_responses"] = pa.concat_tables(
+            [keep, tables.conform("rejected_responses", rejected)]
+        )
+    else:
+        append["rejected_responses"] = rejected
+    return append, replace
 
 
 def _read(path: Path, fmt: str, pseudonymise, key: bytes, source: str | None) -> RawBatch:

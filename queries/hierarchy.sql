@@ -32,11 +32,11 @@ relations AS (
         x.a, x.b, x.a_bit, x.b_bit,
         x.cp AS cp_ab,
         y.cp AS cp_ba,
+        -- NULL where only CP(b, a) > t: that pair is listed as (b, a) 'parent_of'.
         CASE
             WHEN x.cp > $t AND y.cp > $t THEN 'equivalent'
-            WHEN x.cp > $t AND y.cp <= $t THEN 'parent_of'
-            WHEN y.cp > $t THEN 'child_of'
-            ELSE 'none'
+            WHEN x.cp > $t THEN 'parent_of'
+            WHEN y.cp <= $t THEN 'none'
         END AS relation
     FROM cp AS x
     JOIN cp AS y ON y.a = x.b AND y.b = x.a

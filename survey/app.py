@@ -60,25 +60,37 @@ def create_app(
     store = AnswerStore(answers_path(lake))
     videos = video_catalog(lake)
     labels = load_labels(lake)
-    label_ids = {label.label_id for label in labels}
     attention = {e: frozenset(ok) for e, ok in (attention or {}).items() if e in videos}
-    page = survey_page()
-    script = package_text("static/survey.js")
-    style = package_text("static/survey.css")
 
     app = FastAPI(
         title="affordlake web survey",
         version="1",
         description="Labels from people for robot affordance episodes (paper Table I).",
     )
+    app.add_exception_handler(RequestValidationError, _validation)
+    _add_page(app)
+    _add_video(app, videos)
+    _add_api(app, store, videos, labels, attention, max_responses)
+    _add_admin(app, store, admin_token)
+    app.state.store = store
+    app.state.videos = videos
+    return app
 
-    @app.exception_handler(RequestValidationError)
-    def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = exc.errors()
-        loc = errors[0].get("loc", ()) if errors else ()
-        field = str(loc[1]) if len(loc) > 1 else (str(loc[0]) if loc else None)
-        detail = [{k: e[k] for k in ("loc", "msg", "type") if k in e} for e in errors]
-        return JSONResponse(status_code=422, content={"detail": detail, "field": field})
+
+def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+    """FastAPI's 422, plus a top-level ``field`` naming the first bad one."""
+    errors = exc.errors()
+    loc = errors[0].get("loc", ()) if errors else ()
+    field = str(loc[1]) if len(loc) > 1 else (str(loc[0]) if loc else None)
+    detail = [{k: e[k] for k in ("loc", "msg", "type") if k in e} for e in errors]
+    return JSONResponse(status_code=422, content={"detail": detail, "field": field})
+
+
+def _add_page(app: FastAPI) -> None:
+    """The page, its script and style (read once)."""
+    page = survey_page()
+    script = package_text("static/survey.js")
+    style = package_text("static/survey.css")
 
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def index() -> HTMLResponse:
@@ -96,6 +108,8 @@ def create_app(
     def survey_css() -> Response:
         return Response(style, media_type="text/css")
 
+
+def _add_video(app: FastAPI, videos: Mapping[str, Path]) -> None:
     @app.get("/videos/{episode_id}.mp4", responses={404: {"model": Problem}})
     def video(episode_id: str) -> Response:
         """The episode's MP4, looked up by id in the server-side catalog (never a path)."""
@@ -103,6 +117,37 @@ def create_app(
         if path is None:
             return JSONResponse(status_code=404, content={"detail": "unknown episode"})
         return FileResponse(path, media_type="video/mp4")
+
+
+def _answer_problem(
+    body: ResponseIn, videos: Mapping[str, Path], label_ids: set[str]
+) -> JSONResponse | None:
+    """The 422 for an answer the lake could not take (unknown episode or label), else None."""
+    if body.episode_id not in videos:
+        return _invalid("episode_id", f"unknown episode {body.episode_id!r}")
+    unknown = [lb for lb in body.valid_labels if lb not in label_ids]
+    if unknown:
+        return _invalid("valid_labels", f"unknown label {unknown[0]!r}")
+    if len(set(body.valid_labels)) != len(body.valid_labels):
+        return _invalid("valid_labels", "a label is listed twice")
+    if body.canonical_label not in label_ids:
+        return _invalid("canonical_label", f"unknown label {body.canonical_label!r}")
+    if body.canonical_label != NOTHING and body.canonical_label not in body.valid_labels:
+        return _invalid(
+            "canonical_label", "the canonical label must be one of the ticked valid labels"
+        )
+    return None
+
+
+def _add_api(
+    app: FastAPI,
+    store: AnswerStore,
+    videos: Mapping[str, Path],
+    labels: list,
+    attention: Mapping[str, frozenset[str]],
+    max_responses: int,
+) -> None:
+    label_ids = {label.label_id for label in labels}
 
     @app.get("/api/next", response_model=NextEpisode)
     def api_next(participant: str = Query(min_length=1, max_length=128)) -> NextEpisode:
@@ -139,19 +184,9 @@ def create_app(
     )
     def api_responses(body: ResponseIn) -> ResponseCreated | JSONResponse:
         """Store one answer (one SQLite transaction)."""
-        if body.episode_id not in videos:
-            return _invalid("episode_id", f"unknown episode {body.episode_id!r}")
-        unknown = [lb for lb in body.valid_labels if lb not in label_ids]
-        if unknown:
-            return _invalid("valid_labels", f"unknown label {unknown[0]!r}")
-        if len(set(body.valid_labels)) != len(body.valid_labels):
-            return _invalid("valid_labels", "a label is listed twice")
-        if body.canonical_label not in label_ids:
-            return _invalid("canonical_label", f"unknown label {body.canonical_label!r}")
-        if body.canonical_label != NOTHING and body.canonical_label not in body.valid_labels:
-            return _invalid(
-                "canonical_label", "the canonical label must be one of the ticked valid labels"
-            )
+        problem = _answer_problem(body, videos, label_ids)
+        if problem is not None:
+            return problem
         result = store.insert(body.model_dump(), cap=max_responses, attention=attention)
         if result.outcome == "duplicate":
             return JSONResponse(
@@ -171,6 +206,8 @@ def create_app(
             remaining=max(0, max_responses - answered),
         )
 
+
+def _add_admin(app: FastAPI, store: AnswerStore, admin_token: str | None) -> None:
     @app.get("/api/admin/answers", responses={401: {"model": Problem}, 404: {"model": Problem}})
     def admin_answers(authorization: str | None = Header(default=None)) -> Response:
         """Every stored answer (JSON); needs ``Authorization: Bearer <token>``."""
@@ -180,7 +217,3 @@ def create_app(
         if not hmac.compare_digest(given.encode(), admin_token.encode()):
             return JSONResponse(status_code=401, content={"detail": "bad or missing token"})
         return JSONResponse(content={"answers": store.rows()})
-
-    app.state.store = store
-    app.state.videos = videos
-    return app

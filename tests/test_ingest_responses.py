@@ -12,6 +12,7 @@ import pytest
 
 from affordlake import tables
 from affordlake.cli import main
+from affordlake.errors import AffordlakeError
 from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.responses import ingest_responses
 from affordlake.lake import Lake
@@ -215,8 +216,13 @@ def test_a_response_already_in_the_lake_is_a_duplicate(lake, eps, tmp_path):
 def test_default_source_and_missing_source(lake, eps, tmp_path):
     header = [h for h in HEADER if h != "source"]
     path = write_csv(tmp_path / "s.csv", [good(eps, 0)], header)
-    report = ingest_responses(lake.root, path)
-    assert report.rejected == 1 and "source missing" in report.messages[0]
+    state = tables.lake_state(lake)
+    with pytest.raises(AffordlakeError) as err:  # once, at the file: not once per row
+        ingest_responses(lake.root, path)
+    message = str(err.value)
+    assert message.startswith(f"{path}: no source column and no --source")
+    assert "add a source column" in message and "pass --source" in message
+    assert tables.lake_state(lake) == state  # nothing written
     report = ingest_responses(lake.root, path, source="simulated")
     assert report.accepted == 1
     pid = tables.read_table(lake, "responses")["participant_id"][0].as_py()

@@ -1,0 +1,133 @@
+"""Each contract between stages has one definition in schemas/, and both sides use it."""
+
+from __future__ import annotations
+
+from html.parser import HTMLParser
+
+import pytest
+
+from affordlake.queries.runner import run_query
+from affordlake.queries.toy_lake import make_lake
+from affordlake.schemas import demographics
+from affordlake.schemas.episode_metadata import KEYS, RECORD_NAME, REQUIRED
+from affordlake.schemas.vocabulary import DEFAULT_LABELS
+from affordlake.survey.api_models import ResponseIn
+from affordlake.survey.app import survey_page
+from affordlake.survey.hit import render_template
+from affordlake.survey.vocabulary import Label
+
+
+class _Radios(HTMLParser):
+    """Radio groups of a page: name -> values in page order; and which groups say required."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.groups: dict[str, list[str]] = {}
+        self.required: set[str] = set()
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "input" and a.get("type") == "radio":
+            self.groups.setdefault(a["name"], []).append(a["value"])
+            if "required" in a:
+                self.required.add(a["name"])
+
+
+def _radios(page: str) -> _Radios:
+    parser = _Radios()
+    parser.feed(page)
+    return parser
+
+
+def _demographic_groups(parser: _Radios) -> dict[str, list[str]]:
+    return {q.name: parser.groups[q.name] for q in demographics.QUESTIONS}
+
+
+def test_survey_page_offers_exactly_the_schema_values():
+    groups = _demographic_groups(_radios(survey_page()))
+    assert groups == {
+        "robot_familiarity": list(demographics.ROBOT_FAMILIARITY),
+        "sex": list(demographics.SEX),
+        # the page posts JSON booleans: yes/no as true/false, in the schema's order
+        "english_first": [str(v).lower() for v in demographics.YES_NO.values()],
+    }
+    assert "<!--DEMOGRAPHICS-->" not in survey_page()
+
+
+def test_hit_template_offers_exactly_the_schema_values():
+    labels = [Label(label_id, sentence) for label_id, sentence in DEFAULT_LABELS]
+    parser = _radios(render_template(labels))
+    assert _demographic_groups(parser) == {
+        "robot_familiarity": list(demographics.ROBOT_FAMILIARITY),
+        "sex": list(demographics.SEX),
+        "english_first": list(demographics.YES_NO),
+    }
+    assert {q.name for q in demographics.QUESTIONS} <= parser.required
+    assert parser.groups["canonical"] == [label for label, _ in DEFAULT_LABELS]
+
+
+def test_api_and_validator_take_the_schema_values():
+    schema = ResponseIn.model_json_schema()["properties"]
+    assert schema["robot_familiarity"]["enum"] == list(demographics.ROBOT_FAMILIARITY)
+    assert schema["sex"]["enum"] == list(demographics.SEX)
+    with pytest.raises(ValueError):
+        ResponseIn.model_validate(
+            {
+                "episode_id": "e",
+                "participant_id": "p",
+                "valid_labels": [],
+                "canonical_label": "nothing",
+                "freeform": "x",
+                "robot_familiarity": "sometimes",
+                "sex": "female",
+                "english_first": True,
+            }
+        )
+
+
+def test_participant_stats_orders_values_as_the_schema(tmp_path):
+    # participants listed against the schema's order, one of them unknown
+    people = [
+        ("p1", "undisclosed", "gt10", True),
+        ("p2", "male", "lt10", False),
+        ("p3", "female", "never", True),
+        ("p4", None, None, None),
+    ]
+    lake = make_lake(
+        tmp_path / "lake",
+        [{"response_id": f"r{i}", "participant_id": p[0]} for i, p in enumerate(people)],
+        participants=[
+            {"participant_id": p, "sex": s, "robot_familiarity": f, "english_first": e}
+            for p, s, f, e in people
+        ],
+    )
+    rows = run_query(lake, "participant_stats").to_pylist()
+    for metric, values in (
+        ("sex", demographics.SEX),
+        ("robot_familiarity", demographics.ROBOT_FAMILIARITY),
+    ):
+        seen = [(r["value"], r["responses"]) for r in rows if r["metric"] == metric]
+        assert seen == [(v, 1) for v in values] + [("unknown", 1)]
+
+
+def test_episode_files_carry_the_schema_keys_in_order(sim_lake):
+    from affordlake.ingest.mcap_scan import episode_metadata
+    from affordlake.lake import Lake
+
+    path = Lake(sim_lake).episode_files()[0]
+    meta = episode_metadata(path.read_bytes())
+    assert list(meta) == [k.name for k in KEYS]
+    assert set(REQUIRED) < set(meta) and RECORD_NAME == "episode"
+    lengths = {k.name: k.length for k in KEYS if k.length}
+    import json
+
+    for name, n in lengths.items():
+        assert len(json.loads(meta[name])) == n
+    sim = json.loads(meta["sim"])
+    obj = json.loads(meta["object"])
+    # the friction recorded is the object's own, as simulated
+    assert (sim["friction_lateral"], sim["friction_spinning"]) == (
+        obj["friction_lateral"],
+        obj["friction_spinning"],
+    )
+    assert sim["gravity"] == -9.81
