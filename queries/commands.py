@@ -25,6 +25,16 @@ def _params(pairs: list[tuple[str, str]] | None) -> dict[str, str]:
     return dict(pairs or [])
 
 
+def _add_params(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_param,
+        metavar="KEY=VALUE",
+        help="set a query parameter (repeatable)",
+    )
+
+
 def _output_options(p: argparse.ArgumentParser) -> None:
     add_format(p)
     p.add_argument("--out", type=Path, help="write to FILE (atomically) instead of stdout")
@@ -43,13 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--list", action="store_true", help="list the queries, their parameters and defaults"
     )
-    p.add_argument(
-        "--param",
-        action="append",
-        type=_param,
-        metavar="KEY=VALUE",
-        help="set a query parameter (repeatable)",
-    )
+    _add_params(p)
     p.add_argument(
         "--wide", action="store_true", help="matrix queries: one row per a, one column per b"
     )
@@ -68,13 +72,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("name", choices=(*FIGURES, "all"), help="which figure (all: every one)")
     add_lake(p)
     p.add_argument("--out", type=Path, required=True, help="folder for NAME.png and NAME.svg")
-    p.add_argument(
-        "--param",
-        action="append",
-        type=_param,
-        metavar="KEY=VALUE",
-        help="query parameter (repeatable)",
-    )
+    _add_params(p)
     p.add_argument(
         "--thresholds",
         default="0.5,0.7",
