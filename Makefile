@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LAKE   ?= demo-lake
 
-.PHONY: demo test lint bench clean setup system-packages
+.PHONY: demo test test-fast lint bench clean setup system-packages
 
 setup: $(STAMP)
 
@@ -28,6 +28,10 @@ demo: $(STAMP)
 
 test: $(STAMP) system-packages
 	$(BIN)/python -m pytest -n 2 --dist loadgroup
+
+# The fast lane: everything not marked slow (no browser, no load test, no big batches).
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow" -n 2 --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

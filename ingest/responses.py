@@ -159,12 +159,14 @@ def _already_ingested(report: IngestReport, old: dict) -> IngestReport:
 
 
 def _check_source_given(batch: RawBatch, path: Path, fmt: str, source: str | None) -> None:
-    """A file none of whose rows can have a source is refused once, at the file."""
+    """A file with no source at all (no CSV column; no JSONL row with the key) is refused once."""
     if source is not None or fmt == "mturk" or batch.input_rows == 0:
         return
-    column = batch.rows["source"]
-    blank = pc.equal(pc.utf8_trim_whitespace(column.fill_null("")), "")
-    if fmt == "csv" and "source" not in batch.raw_columns or pc.all(blank).as_py():
+    if fmt == "csv":
+        missing = "source" not in batch.raw_columns
+    else:
+        missing = batch.rows["source"].null_count == batch.rows.num_rows and not batch.early_rejects
+    if missing:
         raise AffordlakeError(
             f"{path}: no source column and no --source: add a source column"
             f" ({' | '.join(SOURCES)}) or pass --source for rows without one"

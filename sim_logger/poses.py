@@ -41,8 +41,3 @@ def effect(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     d = np.asarray(end[:3], float) - np.asarray(start[:3], float)
     q = canonical(quat_mul(end[3:], quat_conj(start[3:])))
     return np.concatenate([d, q])
-
-
-def rotation_angle(q: np.ndarray) -> float:
-    """Angle (rad) of the rotation a unit quaternion encodes."""
-    return float(2.0 * np.arccos(np.clip(abs(float(np.asarray(q)[3])), 0.0, 1.0)))

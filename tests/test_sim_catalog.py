@@ -7,9 +7,10 @@ import pybullet as p
 import pytest
 
 from affordlake.errors import AffordlakeError
+from affordlake.ingest.features import rotation_deg
 from affordlake.sim_logger.catalog import OBJECT_IDS, default_catalog, load_catalog, select
 from affordlake.sim_logger.collision import collision_model
-from affordlake.sim_logger.poses import effect, rotation_angle
+from affordlake.sim_logger.poses import effect
 from affordlake.sim_logger.scene import build
 
 PAPER_ORDER = [
@@ -79,7 +80,7 @@ def test_object_loads_rests_and_has_published_mass(object_id, sim_episode, sim_c
     e, mass, start = _rest(sim_episode.client, spec, sim_cache)
     assert mass == pytest.approx(PUBLISHED_MASS_G[object_id] / 1000.0)
     assert np.linalg.norm(e[:3]) < 1e-3
-    assert np.degrees(rotation_angle(e[3:])) < 0.5
+    assert rotation_deg(e) < 0.5
     assert 0.0 < start[2] < 0.2  # on the plane, not below or floating
 
 
@@ -96,7 +97,7 @@ def test_ycb_dir_loads_real_meshes(ycb_sample, sim_episode, sim_cache):
         assert spec.mass_kg == PUBLISHED_MASS_G[spec.object_id] / 1000.0
         e, mass, _ = _rest(sim_episode.client, spec, sim_cache)
         assert mass == pytest.approx(spec.mass_kg)
-        assert np.linalg.norm(e[:3]) < 1e-3 and np.degrees(rotation_angle(e[3:])) < 0.5
+        assert np.linalg.norm(e[:3]) < 1e-3 and rotation_deg(e) < 0.5
 
 
 def test_ycb_dir_missing_is_one_line_error(tmp_path):

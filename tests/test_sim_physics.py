@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from affordlake.sim_logger.poses import canonical, effect, quat_mul, rotation_angle
+from affordlake.ingest.features import rotation_deg
+from affordlake.sim_logger.poses import canonical, effect, quat_mul
 
 
 def test_miss_leaves_object_still(sim_episode):
@@ -14,7 +15,7 @@ def test_miss_leaves_object_still(sim_episode):
     e = rec.effect
     assert not rec.contacts
     assert np.linalg.norm(e[:3]) < 1e-3
-    assert np.degrees(rotation_angle(e[3:])) < 0.5
+    assert rotation_deg(e) < 0.5
 
 
 def test_push_through_centre_moves_along_plus_x(sim_episode):
@@ -62,7 +63,7 @@ def test_effect_quaternion_canonical():
     e = effect(start, end)
     assert e[6] >= 0
     assert np.allclose(e[:3], [0.1, 0, 0])
-    assert np.degrees(rotation_angle(e[3:])) == pytest.approx(160.0)
+    assert rotation_deg(e) == pytest.approx(160.0)
 
 
 def test_yaw_is_applied_first(sim_episode):

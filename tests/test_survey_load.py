@@ -16,6 +16,7 @@ import threading
 import time
 
 import httpx
+import pytest
 from survey_helpers import answer, free_port, start_server, video_lake
 
 from affordlake.lake import Lake
@@ -28,6 +29,7 @@ MAX_TRIES = 400  # x 50 ms: 20 s of "server down" at most per answer
 KILL_AFTER = 700  # acknowledged answers before the SIGKILL
 
 
+@pytest.mark.slow
 def test_50_clients_2000_answers_survive_a_kill(tmp_path):
     episodes = video_lake(tmp_path, episodes=EPISODES)
     # 200 participants x 10 episodes each = 2,000 distinct (participant, episode) pairs.
