@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
+from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
 from affordlake.schemas.fields import field
+from affordlake.schemas.interchange import INPUT_FORMATS, SOURCES
 
 TIMESTAMP = pa.timestamp("us", tz="UTC")
 
@@ -228,10 +230,10 @@ PARTICIPANTS = TableSchema(
             field(
                 "robot_familiarity",
                 pa.string(),
-                "robot-arm interactions before: never | lt10 | gt10",
+                f"robot-arm interactions before: {' | '.join(ROBOT_FAMILIARITY)}",
                 nullable=True,
             ),
-            field("sex", pa.string(), "female | male | undisclosed", nullable=True),
+            field("sex", pa.string(), " | ".join(SEX), nullable=True),
             field(
                 "english_first",
                 pa.bool_(),
@@ -261,7 +263,7 @@ RESPONSES = TableSchema(
                 nullable=True,
             ),
             field("participant_id", pa.string(), "who answered (participants.participant_id)"),
-            field("source", pa.string(), "simulated | web | mturk | in_the_wild"),
+            field("source", pa.string(), " | ".join(SOURCES)),
             field(
                 "freeform",
                 pa.string(),
@@ -357,7 +359,7 @@ INGEST_BATCHES = TableSchema(
                 "sha256 of (file content, format, default source), first 16 hex digits",
             ),
             field("source_file", pa.string(), "the input file's name"),
-            field("format", pa.string(), "csv | jsonl | mturk"),
+            field("format", pa.string(), " | ".join(INPUT_FORMATS)),
             field("file_sha256", pa.string(), "sha256 of the input file"),
             field(
                 "status",
