@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 
+from affordlake.schemas.demographics import ROBOT_FAMILIARITY
+
 # name -> (paper value, tolerance). Shares are of responses.
 TARGETS: dict[str, tuple[float, float]] = {
     "share_le1_valid": (255 / 448, 0.07),  # "57% ... provided one or zero valid labels"
@@ -83,9 +85,10 @@ def crowd_stats(rows: list[dict], labels: list[str]) -> CrowdStats:
         "cp_nothing_given_miss": _cp(rows, "miss", "nothing"),
         "cp_touch_given_nothing": _cp(rows, "nothing", "touch"),
         "knock_to_touch_gap": 1 - 2 * valid["knock"] / valid["touch"] if valid["touch"] else 0.0,
-        "familiarity_never": sum(r["robot_familiarity"] == "never" for r in rows) / n,
-        "familiarity_lt10": sum(r["robot_familiarity"] == "lt10" for r in rows) / n,
-        "familiarity_gt10": sum(r["robot_familiarity"] == "gt10" for r in rows) / n,
+        **{
+            f"familiarity_{v}": sum(r["robot_familiarity"] == v for r in rows) / n
+            for v in ROBOT_FAMILIARITY
+        },
         "female": sum(r["sex"] == "female" for r in rows) / n,
         "english_first": sum(bool(r["english_first"]) for r in rows) / n,
     }
