@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from affordlake import atomic
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.interchange import FIELDS
@@ -139,7 +140,7 @@ def crowd_rows(
 
 def write_csv(rows: list[dict], path: Path) -> None:
     """Rows in the interchange CSV (valid labels ``;``-separated, booleans true/false)."""
-    write_csv(path, FIELDS, (_csv_row(row) for row in rows))
+    atomic.write_csv(path, FIELDS, (_csv_row(row) for row in rows))
 
 
 def _csv_row(row: dict) -> dict:

@@ -39,6 +39,7 @@ def test_rerun_skips_finished(tmp_path):
     assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
 
 
+@pytest.mark.slow
 def test_video_wanted_redoes_no_video_episode(tmp_path):
     lake = tmp_path / "lake"
     simulate(lake, objects=["055_baseball"], episodes_per_object=1, video=False, progress=False)

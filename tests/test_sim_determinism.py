@@ -6,6 +6,7 @@ import hashlib
 import json
 
 import numpy as np
+import pytest
 
 from affordlake.lake import Lake
 from affordlake.sim_logger.batch import simulate
@@ -16,6 +17,7 @@ def _sha(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_across_worker_counts(sim_lake, tmp_path):
     # sim_lake was built with 2 workers and all 9 objects; redo four of its
     # episodes in this one process, in another order: several encodes in a
@@ -37,6 +39,7 @@ def test_same_seed_same_bytes_across_worker_counts(sim_lake, tmp_path):
             assert _sha(a.episode_video(object_id, eid)) == _sha(b.episode_video(object_id, eid))
 
 
+@pytest.mark.slow
 def test_effects_independent_of_order(sim_episode):
     # One client, episodes in two different orders, with other objects in between.
     first = {i: sim_episode("025_mug", index=i).effect for i in (0, 1, 2)}

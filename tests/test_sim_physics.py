@@ -44,6 +44,7 @@ def test_action_frame_is_centred_on_object(sim_episode):
     assert np.linalg.norm(rec.ee_poses[t_end, :3] - (centroid + rec.action[3:])) < 0.01
 
 
+@pytest.mark.slow
 def test_no_contact_before_motion(sim_episode):
     for index in range(6):
         rec = sim_episode("021_bleach_cleanser", index=index)

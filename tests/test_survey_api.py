@@ -178,6 +178,7 @@ def test_openapi_documents_the_api(client):
     assert "/api/next" in spec["paths"]
 
 
+@pytest.mark.slow
 def test_cap_holds_under_concurrent_submissions_by_one_participant(tmp_path):
     """30 different episodes posted at once by one worker: exactly 10 are stored."""
     ids = video_lake(tmp_path, episodes=30)
@@ -199,6 +200,7 @@ def test_cap_holds_under_concurrent_submissions_by_one_participant(tmp_path):
     assert len([r for r in _rows(tmp_path) if r[0] == "greedy"]) == 10
 
 
+@pytest.mark.slow
 def test_duplicates_posted_at_once_store_one(tmp_path):
     ids = video_lake(tmp_path, episodes=2)
     port = free_port()

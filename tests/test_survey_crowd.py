@@ -129,6 +129,7 @@ print(hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_same_seed_same_answers_in_every_process(sim_lake):
     """Python salts str hashes per process: no draw may follow a set's order."""
     import os
