@@ -33,6 +33,10 @@ class Judged:
     rejected: pa.Table  # line, field, reason, raw
 
 
+def _lit(text: str) -> str:
+    return "'" + text.replace("'", "''") + "'"
+
+
 @dataclass(frozen=True)
 class Rule:
     """One check: a row breaks it where ``when`` holds (SQL over validate.sql's ``n``).
@@ -54,20 +58,20 @@ def _required(field: str, column: str | None = None) -> Rule:
     return Rule(field, f"{column or field} IS NULL AND NOT {IN_THE_WILD}", "'{field} missing'")
 
 
-def _enum(field: str, allowed: str, column: str | None = None) -> Rule:
-    """``allowed`` names the list parameter of the values (see ``_parameters``)."""
+def _enum(field: str, allowed: tuple[str, ...], column: str | None = None) -> Rule:
+    """Values outside ``allowed`` (a contract's constant, written into the SQL as a list)."""
     column = column or field
     return Rule(
         field,
-        f"{column} IS NOT NULL AND NOT list_contains(${allowed}, {column})",
+        f"{column} IS NOT NULL AND {column} NOT IN ({', '.join(_lit(v) for v in allowed)})",
         f"'bad enum value ' || {_QUOTED.format(column)}"
-        f" || ' (expected ' || array_to_string(${allowed}, ' | ') || ')'",
+        f" || {_lit(' (expected ' + ' | '.join(allowed) + ')')}",
     )
 
 
 RULES: tuple[Rule, ...] = (
     Rule("source", "source IS NULL", "'source missing (no source value and no default --source)'"),
-    _enum("source", "sources"),
+    _enum("source", SOURCES),
     Rule("participant_id", "participant_raw IS NULL", "'{field} missing'"),
     _required("episode_id"),
     Rule(
@@ -96,11 +100,11 @@ RULES: tuple[Rule, ...] = (
         "'freeform missing (an in_the_wild row carries the freeform sentence)'",
     ),
     _required("robot_familiarity"),
-    _enum("robot_familiarity", "robot_familiarity_values"),
+    _enum("robot_familiarity", ROBOT_FAMILIARITY),
     _required("sex"),
-    _enum("sex", "sex_values"),
+    _enum("sex", SEX),
     _required("english_first", "english_first_text"),
-    _enum("english_first", "boolean_words", "english_first_text"),
+    _enum("english_first", (*TRUE_WORDS, *FALSE_WORDS), "english_first_text"),
     Rule("submitted_at", "submitted_text IS NULL", "'{field} missing'"),
     Rule(
         "submitted_at",
@@ -112,12 +116,8 @@ RULES: tuple[Rule, ...] = (
         "work_time_text IS NOT NULL AND (work_time IS NULL OR work_time < 0 OR isnan(work_time))",
         f"'bad number ' || {_QUOTED.format('work_time_text')} || ' (expected seconds >= 0)'",
     ),
-    _enum("passed_quality_checks", "boolean_words", "quality_text"),
+    _enum("passed_quality_checks", (*TRUE_WORDS, *FALSE_WORDS), "quality_text"),
 )
-
-
-def _lit(text: str) -> str:
-    return "'" + text.replace("'", "''") + "'"
 
 
 @cache
@@ -145,16 +145,12 @@ def _rule_cases(name: Callable[[str], str]) -> tuple[str, str]:
 
 
 def _parameters(vocabulary: list[str], default_source: str | None) -> dict[str, object]:
-    """What rules and steps compare with: the lake's vocabulary, the contract's values."""
+    """What the steps compare with: the lake's vocabulary, the interchange's boolean words."""
     return {
         "vocab": vocabulary,
         "default_source": default_source,
         "true_words": list(TRUE_WORDS),
         "false_words": list(FALSE_WORDS),
-        "boolean_words": [*TRUE_WORDS, *FALSE_WORDS],
-        "sources": list(SOURCES),
-        "sex_values": list(SEX),
-        "robot_familiarity_values": list(ROBOT_FAMILIARITY),
     }
 
 

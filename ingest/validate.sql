@@ -3,10 +3,10 @@
 -- existing (the lake's responses), old_people (participant ids), and after
 -- `normalised`, pmap (participant_raw, psource, pid). Each `-- step: NAME`
 -- starts one statement. Parameters: $vocab (label ids), $default_source,
--- $true_words, $false_words, $sources, $sex_values, $robot_familiarity_values,
--- $boolean_words, $dup_name (what a duplicate id is called), $batch_id.
--- {rule_fields} / {rule_reasons}: the CASE arms built from validate.RULES;
--- {raw_json}: the rejected row as JSON (depends on the reader).
+-- $true_words, $false_words, $dup_name (what a duplicate id is called),
+-- $batch_id. {rule_fields} / {rule_reasons}: the CASE arms built from
+-- validate.RULES (enum values written in as lists from schemas/, which runs
+-- faster than list parameters); {raw_json}: the rejected row as JSON.
 
 -- step: normalised
 CREATE TEMP TABLE n AS
