@@ -46,13 +46,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.catalog:
-        os.environ["AFFORDLAKE_CATALOG"] = args.catalog  # read by affordlake.catalog
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
     try:
+        args = parser.parse_args(argv)  # a missing --lake folder raises AffordlakeError here
+        if args.catalog:
+            os.environ["AFFORDLAKE_CATALOG"] = args.catalog  # read by affordlake.catalog
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         return int(args.func(args) or 0)
     except AffordlakeError as exc:
         print(f"affordlake: error: {exc}", file=sys.stderr)

@@ -7,15 +7,13 @@ it as one ``Answer.taskAnswers`` column whose shape is documented in
 
 from __future__ import annotations
 
-import csv
 import html
-import importlib.resources
-import io
 from pathlib import Path
 
-from affordlake.atomic import write_text
+from affordlake.atomic import write_csv, write_text
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
+from affordlake.survey.form_html import package_text, with_demographics
 from affordlake.survey.videos import video_catalog
 from affordlake.survey.vocabulary import Label, load_labels
 
@@ -23,9 +21,8 @@ HIT_INPUT_COLUMNS = ("episode_id", "video_url")
 
 
 def render_template(labels: list[Label]) -> str:
-    """The question HTML, one checkbox and one radio button per label."""
-    text = importlib.resources.files("affordlake.survey").joinpath("templates/hit.html")
-    page = text.read_text("utf-8")
+    """The question HTML: one checkbox and one radio button per label, the demographics."""
+    page = with_demographics(package_text("templates/hit.html"), required=True, json_booleans=False)
     valid = "\n".join(
         f'  <div><crowd-checkbox name="valid" value="{html.escape(lb.label_id)}">'
         f" {html.escape(lb.sentence)}</crowd-checkbox></div>"
@@ -55,11 +52,7 @@ def write_hit(lake_root: Path | str, out_dir: Path | str, video_base_url: str) -
     if not rows:
         raise AffordlakeError(f"{lake.videos_dir}: no episode videos to put in HITs")
     out = Path(out_dir)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=HIT_INPUT_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
     csv_path, html_path = out / "hit-input.csv", out / "hit-template.html"
-    write_text(csv_path, buf.getvalue())
+    write_csv(csv_path, HIT_INPUT_COLUMNS, rows)
     write_text(html_path, render_template(load_labels(lake)))
     return [csv_path, html_path]
