@@ -87,6 +87,7 @@ class EpisodeRecord:
     frame_times_s: np.ndarray
     ee_max_error_m: float
     mesh_from_centroid: np.ndarray  # (7,) pose of the mesh frame in the object frame
+    link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7) world link frames
 
     @property
     def effect(self) -> np.ndarray:
@@ -182,7 +183,7 @@ def run_episode(
     total = motion + settle
     pose_every = max(1, int(round(1.0 / (params.pose_hz * params.timestep))))
     frame_every = max(1, int(round(1.0 / (params.fps * params.timestep))))
-    times, obj, ee, frames, frame_times, contacts = [], [], [], [], [], []
+    times, obj, ee, links, frames, frame_times, contacts = [], [], [], [], [], [], []
     max_err = 0.0
     q_target = q_start
     for k in range(total + 1):
@@ -193,6 +194,7 @@ def run_episode(
             times.append(t)
             obj.append((*pos, *orn))
             ee.append((*e_pos, *e_orn))
+            links.append(robot.link_poses())
             if k <= motion:
                 target = start + (end - start) * (k / motion)
                 max_err = max(max_err, float(np.linalg.norm(e_pos - target)))
@@ -244,4 +246,5 @@ def run_episode(
         frame_times_s=np.asarray(frame_times),
         ee_max_error_m=max_err,
         mesh_from_centroid=mesh_from_centroid,
+        link_poses=np.asarray(links),
     )

@@ -16,7 +16,7 @@ import numpy as np
 from affordlake.atomic import atomic_open
 from affordlake.sim_logger.episode import ContactStep, EpisodeRecord
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"  # 2: every Panda link's frame in /tf, the "robot" metadata
 WORLD = "world"
 OBJECT_FRAME = "object"
 OBJECT_MESH_FRAME = "object_mesh"
@@ -85,13 +85,27 @@ def episode_metadata(
         "ee_max_error_m": repr(round(rec.ee_max_error_m, 6)),
         "collision": json.dumps(collision, sort_keys=True),
         "frame_count": str(len(rec.frames)),
+        "robot": json.dumps(robot_metadata(), sort_keys=True),
+    }
+
+
+def robot_metadata() -> dict:
+    """What a viewer needs to draw the arm: the URDF and the frame of each of its links."""
+    from affordlake.sim_logger.robot import BASE_LINK, LINK_NAMES, URDF
+
+    return {
+        "urdf": URDF,
+        "urdf_package": "pybullet_data",
+        "base_link": BASE_LINK,
+        "base_frame": ROBOT_BASE_FRAME,
+        "link_frames": list(LINK_NAMES),
     }
 
 
 def _static_transforms(rec: EpisodeRecord):
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-    from affordlake.sim_logger.robot import BASE_POSITION
+    from affordlake.sim_logger.robot import BASE_LINK, BASE_POSITION
 
     cam_pos, cam_q = rec.params.camera.optical_pose()
     msg = FrameTransforms()
@@ -100,6 +114,9 @@ def _static_transforms(rec: EpisodeRecord):
     )
     msg.transforms.append(_transform(WORLD, CAMERA_FRAME, np.concatenate([cam_pos, cam_q]), 0))
     msg.transforms.append(_transform(OBJECT_FRAME, OBJECT_MESH_FRAME, rec.mesh_from_centroid, 0))
+    msg.transforms.append(
+        _transform(ROBOT_BASE_FRAME, BASE_LINK, np.array([0, 0, 0, 0, 0, 0, 1.0]), 0)
+    )
     return msg
 
 
@@ -162,11 +179,16 @@ def write_episode_mcap(
 
     gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), gripper_outline(), 0)
     events.append((0, 1, TOPIC_GRIPPER_POINTS, gripper))
-    for t, obj, ee in zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True):
+    from affordlake.sim_logger.robot import LINK_NAMES
+
+    for i, (t, obj, ee) in enumerate(zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True)):
         ns = _ns(t)
         msg = FrameTransforms()
         msg.transforms.append(_transform(WORLD, OBJECT_FRAME, obj, ns))
         msg.transforms.append(_transform(WORLD, EE_FRAME, ee, ns))
+        if rec.link_poses is not None:
+            for name, pose in zip(LINK_NAMES, rec.link_poses[i], strict=True):
+                msg.transforms.append(_transform(WORLD, name, pose, ns))
         events.append((ns, 2, TOPIC_TF, msg))
     # Contacts each step they exist; an empty cloud at t = 0 and at the step
     # after a contact ends, so a viewer never keeps showing a stale contact.

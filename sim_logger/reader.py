@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +35,9 @@ class EpisodeLog:
     ee_poses: np.ndarray  # (N, 7) world pose of the tool point
     contacts: list[Contact]
     frame_count: int
+    # world poses of the arm's links, by frame name, each (N, 7); empty in schema_version 1
+    link_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    video_packets: list[tuple[float, bytes]] = field(default_factory=list)  # (time, H.264 AU)
 
 
 def read_metadata(path: Path) -> dict[str, str]:
@@ -53,12 +56,14 @@ def _pose(tf) -> list[float]:
     return [t.x, t.y, t.z, r.x, r.y, r.z, r.w]
 
 
-def read_episode(path: Path) -> EpisodeLog:
-    """The whole episode as arrays."""
+def read_episode(path: Path, video: bool = False) -> EpisodeLog:
+    """The whole episode as arrays; with ``video``, the H.264 packets too (a viewer wants them)."""
     from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
 
     times, obj, ee, contacts = [], [], [], []
+    links: dict[str, list[list[float]]] = {}
+    packets: list[tuple[float, bytes]] = []
     frames = 0
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -73,14 +78,18 @@ def read_episode(path: Path) -> EpisodeLog:
             if channel.topic == TOPIC_TF:
                 by_child = {tf.child_frame_id: tf for tf in decoded.transforms}
                 times.append(t)
-                obj.append(_pose(by_child[OBJECT_FRAME]))
-                ee.append(_pose(by_child[EE_FRAME]))
+                obj.append(_pose(by_child.pop(OBJECT_FRAME)))
+                ee.append(_pose(by_child.pop(EE_FRAME)))
+                for name, tf in by_child.items():
+                    links.setdefault(name, []).append(_pose(tf))
             elif channel.topic == TOPIC_CONTACTS:
                 data = np.frombuffer(decoded.data, dtype="<f4").reshape(-1, len(CONTACT_FIELDS))
                 for row in data.astype(float):
                     contacts.append(Contact(t, row[0:3], row[3:6], float(row[6])))
             else:
                 frames += 1
+                if video:
+                    packets.append((t, bytes(decoded.data)))
     return EpisodeLog(
         metadata=metadata,
         times_s=np.asarray(times),
@@ -88,4 +97,6 @@ def read_episode(path: Path) -> EpisodeLog:
         ee_poses=np.asarray(ee, dtype=float).reshape(-1, 7),
         contacts=contacts,
         frame_count=frames,
+        link_poses={k: np.asarray(v, dtype=float) for k, v in links.items()},
+        video_packets=packets,
     )

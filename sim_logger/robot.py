@@ -20,6 +20,24 @@ FINGER_JOINTS = (9, 10)
 EE_LINK = 11  # panda_grasptarget
 GRIPPER_LINKS = (8, 9, 10)  # panda_hand, panda_leftfinger, panda_rightfinger
 FINGER_OPEN = 0.04  # m, each finger (fully open)
+# The links whose frames an episode logs (the URDF's names, link index = position):
+# enough for a viewer to place each visual mesh. panda_link0 is the base
+# (robot_base); panda_grasptarget has no geometry (it is the ee frame).
+BASE_LINK = "panda_link0"
+LINK_NAMES = (
+    "panda_link1",
+    "panda_link2",
+    "panda_link3",
+    "panda_link4",
+    "panda_link5",
+    "panda_link6",
+    "panda_link7",
+    "panda_link8",
+    "panda_hand",
+    "panda_leftfinger",
+    "panda_rightfinger",
+)
+_LINK_INDICES = list(range(len(LINK_NAMES)))
 # Mounted 0.55 m behind the object (-x), on the floor: every point of the
 # action volume is 0.4-0.75 m away, well inside the Panda's 0.855 m reach.
 BASE_POSITION = (-0.55, 0.0, 0.0)
@@ -118,6 +136,18 @@ class Robot:
             self.body, EE_LINK, computeForwardKinematics=True, physicsClientId=self.client
         )
         return np.asarray(s[4]), np.asarray(s[5])
+
+    def link_poses(self) -> np.ndarray:
+        """(len(LINK_NAMES), 7) world [x, y, z, qx, qy, qz, qw] of each URDF link frame.
+
+        One batched call: logging these at the pose rate stays cheap next to physics.
+        """
+        import pybullet as p
+
+        states = p.getLinkStates(
+            self.body, _LINK_INDICES, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        return np.array([(*s[4], *s[5]) for s in states], dtype=float)
 
 
 @functools.cache
