@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from affordlake.schemas.fields import doc_of
-from affordlake.schemas.tables import TABLES
+from affordlake.schemas.tables import TABLES, TableSchema
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "data-dictionary.md"
 
@@ -31,22 +31,28 @@ def render() -> str:
         "",
     ]
     for spec in TABLES.values():
-        out += [
-            f"## `{spec.name}` (schema_version {spec.version})",
-            "",
-            spec.description,
-            "",
-            f"Key: {', '.join(f'`{k}`' for k in spec.key)}.",
-            "",
-            "| column | type | unit | frame | meaning |",
-            "|---|---|---|---|---|",
-        ]
-        for f in spec.schema:
-            d = doc_of(f)
-            meaning = d["doc"].replace("|", "\\|")
-            out.append(f"| `{f.name}` | {_type(f)} | {d['unit']} | {d['frame']} | {meaning} |")
-        out.append("")
+        out += table_section(spec)
     return "\n".join(out)
+
+
+def table_section(spec: TableSchema, heading: str = "##") -> list[str]:
+    """One table's Markdown lines: description, key, and every column (also a release's card)."""
+    out = [
+        f"{heading} `{spec.name}` (schema_version {spec.version})",
+        "",
+        spec.description,
+        "",
+        f"Key: {', '.join(f'`{k}`' for k in spec.key)}.",
+        "",
+        "| column | type | unit | frame | meaning |",
+        "|---|---|---|---|---|",
+    ]
+    for f in spec.schema:
+        d = doc_of(f)
+        meaning = d["doc"].replace("|", "\\|")
+        out.append(f"| `{f.name}` | {_type(f)} | {d['unit']} | {d['frame']} | {meaning} |")
+    out.append("")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

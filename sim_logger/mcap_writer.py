@@ -47,12 +47,18 @@ def _stamp(msg_ts, t_ns: int) -> None:
 def _transform(parent: str, child: str, pose: np.ndarray, t_ns: int):
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 
-    tf = FrameTransform(parent_frame_id=parent, child_frame_id=child)
-    _stamp(tf.timestamp, t_ns)
-    tf.translation.x, tf.translation.y, tf.translation.z = map(float, pose[:3])
-    r = tf.rotation
-    r.x, r.y, r.z, r.w = map(float, pose[3:7])
+    tf = FrameTransform()
+    _fill_transform(tf, parent, child, pose, t_ns)
     return tf
+
+
+def _fill_transform(tf, parent: str, child: str, pose, t_ns: int) -> None:
+    """Fill a FrameTransform in place (``transforms.add()`` avoids a copy per link)."""
+    tf.parent_frame_id, tf.child_frame_id = parent, child
+    _stamp(tf.timestamp, t_ns)
+    tf.translation.x, tf.translation.y, tf.translation.z = pose[:3]
+    r = tf.rotation
+    r.x, r.y, r.z, r.w = pose[3:7]
 
 
 def _pose_list(pose: np.ndarray) -> list[float]:
@@ -187,8 +193,8 @@ def write_episode_mcap(
         msg.transforms.append(_transform(WORLD, OBJECT_FRAME, obj, ns))
         msg.transforms.append(_transform(WORLD, EE_FRAME, ee, ns))
         if rec.link_poses is not None:
-            for name, pose in zip(LINK_NAMES, rec.link_poses[i], strict=True):
-                msg.transforms.append(_transform(WORLD, name, pose, ns))
+            for name, pose in zip(LINK_NAMES, rec.link_poses[i].tolist(), strict=True):
+                _fill_transform(msg.transforms.add(), WORLD, name, pose, ns)
         events.append((ns, 2, TOPIC_TF, msg))
     # Contacts each step they exist; an empty cloud at t = 0 and at the step
     # after a contact ends, so a viewer never keeps showing a stale contact.

@@ -1,0 +1,166 @@
+"""``README.md``: the Hugging Face dataset card (Hub YAML) and a datasheet body.
+
+The YAML's ``configs`` give one config per table pointing at its Parquet
+files, so ``datasets.load_dataset(BUNDLE, "<table>")`` reads it; MCAP and MP4
+stay out of the configs. The body says what was simulated and how, where the
+labels come from, and every table and field (from ``schemas/``).
+"""
+
+from __future__ import annotations
+
+import json
+
+from affordlake.release.layout import RELEASE_TABLES
+from affordlake.schemas.dictionary import table_section
+from affordlake.schemas.tables import table_schema
+
+SEED_PAPER = (
+    "A. Allevato, E. S. Short, M. Pryor, A. L. Thomaz, \"Learning Labeled Robot Affordance"
+    " Models Using Simulations and Crowdsourcing\", RSS 2020 workshop / arXiv"
+)
+YCB = (
+    "B. Calli, A. Walsman, A. Singh, S. Srinivasa, P. Abbeel, A. M. Dollar, \"Benchmarking in"
+    " Manipulation Research Using the Yale-CMU-Berkeley Object and Model Set\", IEEE Robotics &"
+    " Automation Magazine 22(3), 2015"
+)
+
+
+def size_category(n: int) -> str:
+    for limit, name in ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K")):
+        if n < limit:
+            return name
+    return "100K<n<1M" if n < 1_000_000 else "n>1M"
+
+
+def annotations_creators(sources: dict[str, int]) -> list[str]:
+    kinds = set()
+    for source in sources:
+        kinds.add("machine-generated" if source == "simulated" else "crowdsourced")
+    return sorted(kinds) or ["no-annotation"]
+
+
+def label_source_text(sources: dict[str, int]) -> str:
+    total = sum(sources.values())
+    if not total:
+        return "This release carries no labels: the responses table is empty."
+    parts = ", ".join(f"{n} {s}" for s, n in sorted(sources.items()))
+    text = f"{total} responses ({parts})."
+    simulated = sources.get("simulated", 0)
+    if simulated == total:
+        text += (
+            " **Every label in this release comes from a simulated crowd**, a program that"
+            " stands in for people (`source = simulated`): no person labelled these episodes."
+            " Use them to test pipelines, not as human judgements."
+        )
+    elif simulated:
+        text += (
+            f" **{simulated} of them come from a simulated crowd** (`source = simulated`), a"
+            " program standing in for people; filter on `responses.source` for human answers."
+        )
+    return text
+
+
+def _yaml_list(key: str, values: list[str]) -> list[str]:
+    return [f"{key}:", *(f"- {json.dumps(v)}" for v in values)]
+
+
+def card(
+    *,
+    title: str,
+    version: str,
+    license_id: str,
+    globs: dict[str, str],
+    rows: dict[str, int],
+    sources: dict[str, int],
+    episodes: int,
+    objects: list[str],
+    mesh_sources: list[str],
+    sim_params: dict,
+    lake_state: dict,
+    where: str | None,
+    has_videos: bool,
+) -> str:
+    yaml = [
+        "---",
+        f"pretty_name: {json.dumps(title)}",
+        f"license: {license_id.lower()}",
+        *_yaml_list("task_categories", ["robotics"]),
+        *_yaml_list("tags", ["affordance", "pybullet", "mcap", "ycb", "crowdsourcing"]),
+        *_yaml_list("annotations_creators", annotations_creators(sources)),
+        *_yaml_list("size_categories", [size_category(episodes)]),
+        "configs:",
+    ]
+    for i, table in enumerate(RELEASE_TABLES):
+        yaml += [f"- config_name: {table}", f"  data_files: {json.dumps(globs[table])}"]
+        if i == 1:
+            yaml.append("  default: true")
+    yaml.append("---")
+    robot = sim_params.get("robot", "franka_panda (pybullet_data)")
+    body = [
+        "",
+        f"# {title} {version}",
+        "",
+        "Labelled robot-affordance episodes in the manner of the seed paper: a 7-DoF arm makes"
+        " a random straight-line motion at a YCB object in PyBullet, and answers say what"
+        ' happened ("The robot pushed the object"). Built by `affordlake release build`.',
+        "",
+        "## Contents",
+        "",
+        f"- {episodes} episodes of {len(objects)} objects ({', '.join(objects)});"
+        " one MCAP log each in `data/episodes/` (object and arm-link poses in `/tf`, contacts,"
+        " H.264 video; opens in Rerun and Foxglove)"
+        + ("; one MP4 each in `data/videos/`" if has_videos else "; no MP4 files (--no-video)")
+        + ".",
+        "- Parquet tables in `data/tables/` (zstd, page index, rows sorted by key): "
+        + ", ".join(f"`{t}` ({rows[t]} rows)" for t in RELEASE_TABLES)
+        + ".",
+        f"- Source lake state: `{json.dumps(lake_state, sort_keys=True)}`"
+        + (f"; episodes picked by `{where}`." if where else "; every episode of the lake."),
+        "- `croissant.json` (Croissant 1.1 + RAI), BagIt manifests (`bagit.txt`,"
+        " `manifest-sha256.txt`): `affordlake release verify` or any BagIt tool checks them.",
+        "",
+        "## How it was simulated",
+        "",
+        f"PyBullet, time step {sim_params.get('timestep')} s, gravity {sim_params.get('gravity')}"
+        f" m/s^2, lateral friction {sim_params.get('friction_lateral')}, spinning friction"
+        f" {sim_params.get('friction_spinning')}. Each episode yaws the object at random,"
+        f" draws a start and an end point of the tool (the paper's action space), moves along"
+        f" the line by inverse kinematics for {sim_params.get('duration_s')} s, then lets the"
+        f" object settle for {sim_params.get('settle_s')} s; poses are logged at"
+        f" {sim_params.get('pose_hz')} Hz and the camera at {sim_params.get('fps')} fps."
+        " Same seed, same bytes.",
+        "",
+        f"**The robot is a stand-in**: the paper used a Kinova Jaco with a Robotiq 2F gripper;"
+        f" these episodes use the {robot} (7-DoF, parallel two-finger gripper held open).",
+        "",
+        "Objects: "
+        + ", ".join(mesh_sources)
+        + " meshes. Procedural meshes are rebuilt from the YCB set's published dimensions"
+        " and masses (shape approximations, not scans).",
+        "",
+        "## Where the labels come from",
+        "",
+        label_source_text(sources),
+        " Participant ids are keyed hashes of platform ids; no raw worker id, survey"
+        " database or pseudonym key is part of the release.",
+        "",
+        "## Known limitations",
+        "",
+        "- Simulated physics only (PyBullet contact model); no real robot.",
+        "- The arm is a Franka Panda, not the paper's Jaco; the gripper stays open.",
+        "- Procedural objects approximate the YCB shapes; masses are the published ones.",
+        "- Simulated-crowd labels follow a model of perception, not people.",
+        "",
+        "## Tables and fields",
+        "",
+    ]
+    for table in RELEASE_TABLES:
+        body += table_section(table_schema(table), heading="###")
+    body += [
+        "## Citation",
+        "",
+        f"- The seed paper: {SEED_PAPER}.",
+        f"- The YCB object set: {YCB}.",
+        "",
+    ]
+    return "\n".join(yaml + body)
