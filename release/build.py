@@ -1,0 +1,345 @@
+"""``affordlake release build``: a lake's episodes and labels as one verified bundle.
+
+Everything is written into a temporary folder beside ``--out`` and renamed
+onto it at the end, so a failed build leaves nothing at ``--out``. The bytes
+depend only on the lake and the arguments: tables sorted by key, manifests
+sorted, the Bagging-Date taken from the data, archives with fixed metadata.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from affordlake import __version__
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.release import layout
+from affordlake.release.bag import BAGIT_TXT, bag_info_text, manifest_text, oxum, sha256_file
+from affordlake.release.card import SEED_PAPER, card
+from affordlake.release.croissant import croissant
+from affordlake.release.selection import pick_episodes, selected_tables
+
+VERSION_RE = re.compile(r"^\d+\.\d+\.\d+$")
+# The Hub's viewer wants Parquet files of 100-300 MB: split a table above this.
+MAX_TABLE_FILE_BYTES = 256 * 1024 * 1024
+ROW_GROUP_ROWS = 122_880
+DEFAULT_LICENSE = "CC-BY-4.0"
+
+
+@dataclass
+class BuildResult:
+    out: Path
+    archive: Path | None
+    episodes: int
+    rows: dict[str, int]
+    payload_files: int
+    payload_bytes: int
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise AffordlakeError(f"--out {out}: exists and is not an empty folder")
+
+
+def _write_parquet(table: pa.Table, name: str, path: Path) -> None:
+    from affordlake.schemas.tables import table_schema
+
+    meta = {"table": name, "schema_version": str(table_schema(name).version)}
+    pq.write_table(
+        table.replace_schema_metadata(meta),
+        path,
+        compression="zstd",
+        row_group_size=ROW_GROUP_ROWS,
+        write_page_index=True,
+    )
+
+
+def _write_table(table: pa.Table, name: str, root: Path, max_bytes: int) -> list[str]:
+    """One Parquet file, or a few of about ``max_bytes`` each when the table is larger."""
+    single = root / layout.table_file(name)
+    single.parent.mkdir(parents=True, exist_ok=True)
+    _write_parquet(table, name, single)
+    size = single.stat().st_size
+    if size <= max_bytes or table.num_rows < 2:
+        return [layout.table_file(name)]
+    single.unlink()
+    parts = min(table.num_rows, -(-size // max_bytes))
+    per = -(-table.num_rows // parts)
+    out = []
+    for i in range(parts):
+        rel = layout.table_file(name, i)
+        _write_parquet(table.slice(i * per, per), name, root / rel)
+        out.append(rel)
+    return out
+
+
+def _copy_hashed(src: Path, dst: Path) -> str:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    h = hashlib.sha256()
+    with open(src, "rb") as fin, open(dst, "wb") as fout:
+        while chunk := fin.read(1 << 20):
+            h.update(chunk)
+            fout.write(chunk)
+    return h.hexdigest()
+
+
+def _bundle_paths(episodes: pa.Table, video: bool) -> pa.Table:
+    """episodes with mcap_path / video_path pointing into the bundle (relative to its root)."""
+    objs, eids = episodes["object_id"].to_pylist(), episodes["episode_id"].to_pylist()
+    had_video = [v is not None for v in episodes["video_path"].to_pylist()]
+    mcaps = [layout.episode_mcap(o, e) for o, e in zip(objs, eids, strict=True)]
+    videos = [
+        layout.episode_video(o, e) if video and has else None
+        for o, e, has in zip(objs, eids, had_video, strict=True)
+    ]
+    i = episodes.schema.get_field_index("mcap_path")
+    episodes = episodes.set_column(i, episodes.schema.field(i), pa.array(mcaps, pa.string()))
+    j = episodes.schema.get_field_index("video_path")
+    return episodes.set_column(j, episodes.schema.field(j), pa.array(videos, pa.string()))
+
+
+def _release_date(tables: dict[str, pa.Table]) -> str:
+    """The newest ingest/submission day in the data: a date the same lake always gives."""
+    import pyarrow.compute as pc
+
+    days = []
+    for table, column in (("episodes", "created_at"), ("responses", "submitted_at")):
+        if tables[table].num_rows:
+            days.append(pc.max(tables[table][column]).as_py())
+    return max(days).date().isoformat() if days else "1970-01-01"
+
+
+def _rai(sources: dict[str, int], responses: int, episodes: int) -> dict:
+    simulated = sources.get("simulated", 0)
+    per_item = round(responses / episodes, 2) if episodes else 0
+    crowd = (
+        "Labels come from a simulated crowd (a program standing in for people)"
+        if simulated == responses and responses
+        else "Labels come from survey answers (web, MTurk, in the wild; simulated ones marked"
+        " source = simulated)"
+    )
+    return {
+        "rai:dataCollection": "Episodes simulated in PyBullet: a Franka Panda arm makes a random"
+        " straight-line motion at one of 9 YCB objects; poses, contacts and video are logged"
+        " per episode (MCAP).",
+        "rai:dataCollectionType": ["Simulation", "Crowdsourcing"],
+        "rai:dataAnnotationProtocol": 'People watch an episode video and tick every sentence'
+        ' that is true ("The robot pushed the object"), choose the most specific one, and may'
+        " complete \"The robot ___ the object\" freely; attention and consistency checks mark"
+        " passed_quality_checks. " + crowd + ".",
+        "rai:dataAnnotationPlatform": ["affordlake web survey", "Amazon Mechanical Turk"],
+        "rai:annotationsPerItem": f"{per_item} responses per episode on average",
+        "rai:annotatorDemographics": "participants.robot_familiarity, sex and english_first, as"
+        " self-reported (nullable); ids are keyed hashes of platform ids",
+        "rai:machineAnnotationTools": ["affordlake survey simulate (simulated crowd)"]
+        if simulated
+        else [],
+        "rai:dataLimitations": "Simulated physics and a stand-in robot (Panda, not the paper's"
+        " Jaco); procedural objects approximate the YCB shapes; simulated-crowd labels are not"
+        " human judgements.",
+        "rai:dataBiases": "Actions are drawn from one action space per the seed paper; label"
+        " frequencies follow that distribution, not everyday manipulation.",
+        "rai:personalSensitiveInformation": "None: participant ids are pseudonyms; no raw worker"
+        " id, pseudonym key or survey database is released.",
+        "rai:dataUseCases": "Learning labelled affordance models P(label | action, effect);"
+        " label co-occurrence and hierarchy studies; testing robotics data pipelines.",
+    }
+
+
+def build_release(
+    lake_root: Path,
+    out: Path,
+    version: str,
+    where: str | None = None,
+    video: bool = True,
+    license_id: str = DEFAULT_LICENSE,
+    archive: str | None = None,
+    max_table_bytes: int = MAX_TABLE_FILE_BYTES,
+) -> BuildResult:
+    from affordlake.queries.connection import connect
+    from affordlake.release.archive import write_archive
+    from affordlake.tables import lake_state
+
+    out = Path(out)
+    if not VERSION_RE.match(version):
+        raise AffordlakeError(f"--version {version!r}: expected X.Y.Z (e.g. 1.0.0)")
+    _check_out(out)
+    archive_path = out.with_name(out.name + "." + archive) if archive else None
+    if archive_path is not None and archive_path.exists():
+        raise AffordlakeError(f"{archive_path}: exists (remove it or choose another --out)")
+    lake = Lake(lake_root)
+    state = lake_state(lake)
+    con = connect(lake)
+    episode_ids = pick_episodes(con, where)
+    tables = selected_tables(con)
+    tables["episodes"] = _bundle_paths(tables["episodes"], video)
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        root = scratch / out.name
+        root.mkdir()
+        digests: dict[str, str] = {}
+        files: dict[str, list[str]] = {}
+        for name, table in tables.items():
+            files[name] = _write_table(table, name, root, max_table_bytes)
+            for rel in files[name]:
+                digests[rel] = sha256_file(root / rel)
+        _copy_episode_files(lake, tables["episodes"], con, root, digests, video)
+        sizes = {rel: (root / rel).stat().st_size for rel in digests}
+        rows = {name: t.num_rows for name, t in tables.items()}
+        sources = dict(
+            sorted(
+                con.execute(
+                    "SELECT source, count(*) FROM responses WHERE episode_id IN"
+                    " (SELECT episode_id FROM _picked) GROUP BY source"
+                ).fetchall()
+            )
+        )
+        has_videos = any(r.startswith(layout.VIDEOS_DIR + "/") for r in digests)
+        date = _release_date(tables)
+        _write_tag_files(
+            root,
+            version=version,
+            where=where,
+            license_id=license_id,
+            state=state,
+            digests=digests,
+            sizes=sizes,
+            files=files,
+            rows=rows,
+            sources=sources,
+            tables=tables,
+            has_videos=has_videos,
+            date=date,
+        )
+        if archive_path is not None:
+            tmp_archive = scratch / archive_path.name
+            write_archive(root, tmp_archive, archive, out.name)
+        if out.exists():
+            out.rmdir()  # empty (checked above)
+        root.rename(out)
+        if archive_path is not None:
+            tmp_archive.rename(archive_path)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return BuildResult(
+        out=out,
+        archive=archive_path,
+        episodes=len(episode_ids),
+        rows=rows,
+        payload_files=len(sizes),
+        payload_bytes=sum(sizes.values()),
+    )
+
+
+def _copy_episode_files(lake: Lake, episodes: pa.Table, con, root: Path, digests, video) -> None:
+    """Each picked episode's MCAP (checked against the sha256 ingest recorded) and MP4."""
+    rows = con.execute(
+        "SELECT episode_id, mcap_path, video_path, mcap_sha256 FROM episodes"
+        " WHERE episode_id IN (SELECT episode_id FROM _picked) ORDER BY episode_id"
+    ).fetchall()
+    bundle = {
+        r["episode_id"]: r for r in episodes.select(["episode_id", "mcap_path", "video_path"]).to_pylist()
+    }
+    for eid, mcap_rel, video_rel, mcap_sha in rows:
+        src = lake.root / mcap_rel
+        if not src.is_file():
+            raise AffordlakeError(f"{src}: episode {eid}'s MCAP is missing from the lake")
+        target = bundle[eid]["mcap_path"]
+        digest = _copy_hashed(src, root / target)
+        if digest != mcap_sha:
+            raise AffordlakeError(
+                f"{src}: sha256 differs from episodes.mcap_sha256 of {eid} (re-simulated since"
+                " ingest? run `affordlake ingest episodes` first)"
+            )
+        digests[target] = digest
+        if video and video_rel:
+            vsrc = lake.root / video_rel
+            if not vsrc.is_file():
+                raise AffordlakeError(f"{vsrc}: episode {eid}'s video is missing (or --no-video)")
+            vtarget = bundle[eid]["video_path"]
+            digests[vtarget] = _copy_hashed(vsrc, root / vtarget)
+
+
+def _write_tag_files(root: Path, **k) -> None:
+    digests, sizes, files, rows, tables = k["digests"], k["sizes"], k["files"], k["rows"], k["tables"]
+    title = "affordlake robot affordance episodes"
+    license_id = k["license_id"]
+    sim_params = {}
+    if tables["episodes"].num_rows:
+        sim_params = json.loads(tables["episodes"]["sim_params"][0].as_py())
+    objects = tables["objects"]
+    mesh_sources = sorted(set(objects["mesh_source"].to_pylist()))
+    globs = {t: layout.table_glob(t, len(files[t])) for t in layout.RELEASE_TABLES}
+    info = {
+        "format": 1,
+        "version": k["version"],
+        "software_version": __version__,
+        "where": k["where"],
+        "video": k["has_videos"],
+        "source_lake_state": k["state"],
+        "tables": {t: {"rows": rows[t], "files": files[t]} for t in layout.RELEASE_TABLES},
+        "files": {rel: sizes[rel] for rel in sorted(sizes)},
+    }
+    (root / layout.RELEASE_INFO).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+    (root / layout.CARD).write_text(
+        card(
+            title=title,
+            version=k["version"],
+            license_id=license_id,
+            globs=globs,
+            rows=rows,
+            sources=k["sources"],
+            episodes=rows["episodes"],
+            objects=objects["object_id"].to_pylist(),
+            mesh_sources=mesh_sources,
+            sim_params=sim_params,
+            lake_state=k["state"],
+            where=k["where"],
+            has_videos=k["has_videos"],
+        )
+    )
+    table_files = {t: [(rel, sizes[rel], digests[rel]) for rel in files[t]] for t in files}
+    description = (
+        f"{rows['episodes']} simulated robot-affordance episodes (PyBullet, Franka Panda, YCB"
+        f" objects) with {rows['responses']} survey responses labelling what the robot did."
+    )
+    doc = croissant(
+        name=title,
+        description=description,
+        version=k["version"],
+        license_url=f"https://spdx.org/licenses/{license_id}.html",
+        date=k["date"],
+        table_files=table_files,
+        has_videos=k["has_videos"],
+        rai=_rai(k["sources"], rows["responses"], rows["episodes"]),
+        cite=SEED_PAPER,
+    )
+    (root / layout.CROISSANT).write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
+    (root / layout.BAGIT).write_text(BAGIT_TXT)
+    state = k["state"]
+    bag_info = [
+        ("Bag-Software-Agent", f"affordlake {__version__}"),
+        ("Bagging-Date", k["date"]),
+        ("External-Description", description),
+        ("Payload-Oxum", oxum(sizes)),
+        ("Release-Version", k["version"]),
+        ("Source-Lake-Snapshot", str(state["snapshot_id"])),
+        ("Source-Lake-State", json.dumps(state, sort_keys=True)),
+        ("Release-Where", k["where"] or "(all episodes)"),
+        ("License", license_id),
+    ]
+    (root / layout.BAG_INFO).write_text(bag_info_text(bag_info))
+    (root / layout.MANIFEST).write_text(manifest_text(digests))
+    tags = {name: sha256_file(root / name) for name in layout.TAG_FILES}
+    (root / layout.TAG_MANIFEST).write_text(manifest_text(tags))

@@ -1,0 +1,86 @@
+"""``affordlake release build|verify|diff`` (registered by affordlake.cli; no heavy imports here)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from affordlake.cli_args import add_lake
+from affordlake.release.layout import ARCHIVES
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "release",
+        help="build, verify and compare dataset releases (BagIt + Hugging Face + Croissant)",
+        description="A release is a BagIt bag that is also a Hugging Face dataset folder:"
+        " Parquet tables, episode MCAPs and MP4s, a dataset card and croissant.json.",
+    )
+    sub = p.add_subparsers(dest="release_command", metavar="SUBCOMMAND", required=True)
+
+    b = sub.add_parser("build", help="build a release bundle from a lake")
+    add_lake(b)
+    b.add_argument("--out", required=True, type=Path, metavar="DIR", help="new or empty folder")
+    b.add_argument("--version", required=True, metavar="X.Y.Z", help="the release's version")
+    b.add_argument(
+        "--where", default=None, metavar="SQL", help="SQL predicate on episodes picking episodes"
+    )
+    b.add_argument("--no-video", action="store_true", help="leave the MP4 files out")
+    b.add_argument("--license", default="CC-BY-4.0", metavar="ID", help="SPDX license id")
+    b.add_argument("--archive", choices=ARCHIVES, default=None, help="also write DIR.<kind>")
+    b.set_defaults(func=run_build)
+
+    v = sub.add_parser("verify", help="check a release folder or archive against its manifests")
+    v.add_argument("path", type=Path, metavar="DIR_OR_ARCHIVE")
+    v.add_argument("--fast", action="store_true", help="sizes and counts only (no hashing)")
+    v.add_argument("--json", action="store_true", help="print the report as JSON")
+    v.set_defaults(func=run_verify)
+
+    d = sub.add_parser("diff", help="episodes, responses, schema and vocabulary changes")
+    d.add_argument("old", type=Path, metavar="OLD")
+    d.add_argument("new", type=Path, metavar="NEW")
+    d.add_argument("--json", action="store_true", help="print the changes as JSON")
+    d.set_defaults(func=run_diff)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from affordlake.release.build import build_release
+
+    result = build_release(
+        args.lake,
+        args.out,
+        args.version,
+        where=args.where,
+        video=not args.no_video,
+        license_id=args.license,
+        archive=args.archive,
+    )
+    rows = ", ".join(f"{k} {v}" for k, v in result.rows.items())
+    print(f"release {args.version}: {result.out} ({result.episodes} episodes; {rows})")
+    print(f"payload: {result.payload_files} files, {result.payload_bytes} bytes")
+    if result.archive:
+        print(f"archive: {result.archive}")
+    return 0
+
+
+def run_verify(args: argparse.Namespace) -> int:
+    import json
+
+    from affordlake.release.verify import verify_release
+
+    report = verify_release(args.path, fast=args.fast)
+    if args.json:
+        print(json.dumps(report.to_json(), indent=1))
+    else:
+        print(report.text())
+    return 0 if report.ok else 1
+
+
+def run_diff(args: argparse.Namespace) -> int:
+    import json
+
+    from affordlake.release.diff import diff_releases
+
+    changes = diff_releases(args.old, args.new)
+    print(json.dumps(changes.to_json(), indent=1) if args.json else changes.text())
+    return 0
