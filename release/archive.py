@@ -174,4 +174,6 @@ def single_top(dest: Path) -> Path:
     entries = [p for p in dest.iterdir() if not p.name.startswith(".")] if dest.is_dir() else []
     if len(entries) == 1 and entries[0].is_dir():
         return entries[0]
-    raise AffordlakeError(f"archive holds {len(entries)} top-level entries, a release holds one folder")
+    raise AffordlakeError(
+        f"archive holds {len(entries)} top-level entries, a release holds one folder"
+    )

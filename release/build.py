@@ -132,9 +132,9 @@ def _rai(sources: dict[str, int], responses: int, episodes: int) -> dict:
         " straight-line motion at one of 9 YCB objects; poses, contacts and video are logged"
         " per episode (MCAP).",
         "rai:dataCollectionType": ["Simulation", "Crowdsourcing"],
-        "rai:dataAnnotationProtocol": 'People watch an episode video and tick every sentence'
+        "rai:dataAnnotationProtocol": "People watch an episode video and tick every sentence"
         ' that is true ("The robot pushed the object"), choose the most specific one, and may'
-        " complete \"The robot ___ the object\" freely; attention and consistency checks mark"
+        ' complete "The robot ___ the object" freely; attention and consistency checks mark'
         " passed_quality_checks. " + crowd + ".",
         "rai:dataAnnotationPlatform": ["affordlake web survey", "Amazon Mechanical Turk"],
         "rai:annotationsPerItem": f"{per_item} responses per episode on average",
@@ -249,7 +249,8 @@ def _copy_episode_files(lake: Lake, episodes: pa.Table, con, root: Path, digests
         " WHERE episode_id IN (SELECT episode_id FROM _picked) ORDER BY episode_id"
     ).fetchall()
     bundle = {
-        r["episode_id"]: r for r in episodes.select(["episode_id", "mcap_path", "video_path"]).to_pylist()
+        r["episode_id"]: r
+        for r in episodes.select(["episode_id", "mcap_path", "video_path"]).to_pylist()
     }
     for eid, mcap_rel, video_rel, mcap_sha in rows:
         src = lake.root / mcap_rel
@@ -272,7 +273,13 @@ def _copy_episode_files(lake: Lake, episodes: pa.Table, con, root: Path, digests
 
 
 def _write_tag_files(root: Path, **k) -> None:
-    digests, sizes, files, rows, tables = k["digests"], k["sizes"], k["files"], k["rows"], k["tables"]
+    digests, sizes, files, rows, tables = (
+        k["digests"],
+        k["sizes"],
+        k["files"],
+        k["rows"],
+        k["tables"],
+    )
     title = "affordlake robot affordance episodes"
     license_id = k["license_id"]
     sim_params = {}

@@ -15,12 +15,12 @@ from affordlake.schemas.dictionary import table_section
 from affordlake.schemas.tables import table_schema
 
 SEED_PAPER = (
-    "A. Allevato, E. S. Short, M. Pryor, A. L. Thomaz, \"Learning Labeled Robot Affordance"
-    " Models Using Simulations and Crowdsourcing\", RSS 2020 workshop / arXiv"
+    'A. Allevato, E. S. Short, M. Pryor, A. L. Thomaz, "Learning Labeled Robot Affordance'
+    ' Models Using Simulations and Crowdsourcing", RSS 2020 workshop / arXiv'
 )
 YCB = (
-    "B. Calli, A. Walsman, A. Singh, S. Srinivasa, P. Abbeel, A. M. Dollar, \"Benchmarking in"
-    " Manipulation Research Using the Yale-CMU-Berkeley Object and Model Set\", IEEE Robotics &"
+    'B. Calli, A. Walsman, A. Singh, S. Srinivasa, P. Abbeel, A. M. Dollar, "Benchmarking in'
+    ' Manipulation Research Using the Yale-CMU-Berkeley Object and Model Set", IEEE Robotics &'
     " Automation Magazine 22(3), 2015"
 )
 

@@ -47,7 +47,11 @@ def episode_video(object_id: str, episode_id: str) -> str:
 
 def table_file(table: str, part: int | None = None) -> str:
     """One table's Parquet file; ``part`` numbers the files of a table split for size."""
-    return f"{TABLES_DIR}/{table}.parquet" if part is None else f"{TABLES_DIR}/{table}-{part:05d}.parquet"
+    return (
+        f"{TABLES_DIR}/{table}.parquet"
+        if part is None
+        else f"{TABLES_DIR}/{table}-{part:05d}.parquet"
+    )
 
 
 def table_glob(table: str, parts: int) -> str:

@@ -39,7 +39,9 @@ def pick_episodes(con, where: str | None) -> list[str]:
         )
     except duckdb.Error as exc:
         first = str(exc).strip().splitlines()[0]
-        raise AffordlakeError(f"--where {where!r}: not a valid predicate on episodes ({first})") from exc
+        raise AffordlakeError(
+            f"--where {where!r}: not a valid predicate on episodes ({first})"
+        ) from exc
     ids = [r[0] for r in con.execute("SELECT episode_id FROM _picked ORDER BY 1").fetchall()]
     if not ids:
         what = f"--where {where!r} matches no episode" if where else "the lake has no episodes"

@@ -255,7 +255,9 @@ def _check_references(root: Path, readable: set[str], report: Report) -> None:
                 f" AND {col} NOT IN (SELECT {pcol} FROM {parent})"
             ).fetchone()
         except Exception as exc:  # noqa: BLE001 - a corrupt page shows up here
-            report.add(layout.table_file(child), f"unreadable in DuckDB ({str(exc).splitlines()[0]})")
+            report.add(
+                layout.table_file(child), f"unreadable in DuckDB ({str(exc).splitlines()[0]})"
+            )
             continue
         if dangling[0]:
             report.add(
@@ -277,7 +279,9 @@ def _check_mcap(path: Path, rel: str, report: Report) -> None:
             if not any(m.name == "episode" for m in reader.iter_metadata()):
                 report.add(rel, "MCAP has no 'episode' metadata")
     except Exception as exc:  # noqa: BLE001 - the reader raises many kinds
-        report.add(rel, f"MCAP unreadable ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})")
+        report.add(
+            rel, f"MCAP unreadable ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+        )
 
 
 def _check_mp4(path: Path, rel: str, report: Report) -> None:
