@@ -8,7 +8,6 @@ names, ``..``, links, devices) and says which member did it.
 from __future__ import annotations
 
 import io
-import os
 import stat
 import tarfile
 import zipfile
@@ -55,16 +54,19 @@ def _write_tar_zst(folder: Path, target: Path, top: str) -> None:
     import zstandard
 
     compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL, threads=0, write_checksum=True)
-    with open(target, "wb") as raw, compressor.stream_writer(raw, closefd=False) as zst:
-        with tarfile.open(fileobj=zst, mode="w|", format=tarfile.PAX_FORMAT) as tar:
-            tar.addfile(_tar_info(top, 0, True))
-            for path in _members(folder):
-                name = f"{top}/{path.relative_to(folder).as_posix()}"
-                if path.is_dir():
-                    tar.addfile(_tar_info(name, 0, True))
-                else:
-                    with open(path, "rb") as f:
-                        tar.addfile(_tar_info(name, path.stat().st_size, False), f)
+    with (
+        open(target, "wb") as raw,
+        compressor.stream_writer(raw, closefd=False) as zst,
+        tarfile.open(fileobj=zst, mode="w|", format=tarfile.PAX_FORMAT) as tar,
+    ):
+        tar.addfile(_tar_info(top, 0, True))
+        for path in _members(folder):
+            name = f"{top}/{path.relative_to(folder).as_posix()}"
+            if path.is_dir():
+                tar.addfile(_tar_info(name, 0, True))
+            else:
+                with open(path, "rb") as f:
+                    tar.addfile(_tar_info(name, path.stat().st_size, False), f)
 
 
 def _write_zip(folder: Path, target: Path, top: str) -> None:
