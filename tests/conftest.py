@@ -91,3 +91,63 @@ def sim_episode(sim_cache: Path):
     import pybullet
 
     pybullet.disconnect(client)
+
+
+# Raw ids a labelled_lake's responses were given: a release must never hold them.
+RAW_WORKER_IDS = ("A1RAWWORKERX77", "A2RAWWORKERY88")
+
+
+@pytest.fixture(scope="session")
+def labelled_lake(sim_lake: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """sim_lake ingested and labelled: 40 simulated answers, plus 3 csv answers from raw
+    worker ids (one refused, so rejected_responses holds a raw id), a survey SQLite and a
+    cache file. Built once per run under a lock, like sim_lake; tests must copy it to change it.
+    """
+    import csv
+
+    from affordlake.ingest.episodes import ingest_episodes
+    from affordlake.ingest.responses import ingest_responses
+    from affordlake.survey.crowd import simulate_crowd
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    lake = shared / "labelled_lake"
+    done = shared / "labelled_lake.done"
+    with open(shared / "labelled_lake.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if not done.exists():
+                import shutil
+
+                shutil.rmtree(lake, ignore_errors=True)
+                shutil.copytree(sim_lake, lake)
+                ingest_episodes(lake)
+                simulate_crowd(lake, responses=40, seed=0)
+                answers = shared / "raw_answers.csv"
+                with open(answers, "w", newline="") as f:
+                    w = csv.writer(f)
+                    w.writerow(
+                        ["episode_id", "participant_id", "source", "valid_labels",
+                         "canonical_label", "freeform", "robot_familiarity", "sex",
+                         "english_first", "submitted_at"]
+                    )  # fmt: skip
+                    w.writerow(["025_mug-s0-0000", RAW_WORKER_IDS[0], "web", "touch;push",
+                                "push", "pushed", "never", "female", "true",
+                                "2026-01-02T03:04:05Z"])  # fmt: skip
+                    w.writerow(["025_mug-s0-0001", RAW_WORKER_IDS[1], "web", "nothing",
+                                "nothing", "", "lt10", "male", "false",
+                                "2026-01-02T03:05:05Z"])  # fmt: skip
+                    w.writerow(["025_mug-s0-0001", RAW_WORKER_IDS[1], "web", "flyaway",
+                                "flyaway", "", "lt10", "male", "false",
+                                "2026-01-02T03:06:05Z"])  # fmt: skip
+                ingest_responses(lake, answers, allow_rejects=True)
+                (lake / "survey").mkdir(exist_ok=True)
+                (lake / "survey" / "answers.sqlite").write_bytes(
+                    b"SQLite format 3\x00" + RAW_WORKER_IDS[0].encode()
+                )
+                (lake / "cache").mkdir(exist_ok=True)
+                (lake / "cache" / "note.txt").write_text("CACHEMARKER " + RAW_WORKER_IDS[1])
+                done.write_text("ok")
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    return lake

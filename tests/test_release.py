@@ -1,0 +1,282 @@
+"""Releases: BagIt + Hugging Face + Croissant bundles, built, verified, compared, read by others."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import RAW_WORKER_IDS
+
+from affordlake.cli import main
+from affordlake.release import layout
+
+TABLES = layout.RELEASE_TABLES
+
+
+def _build(lake: Path, out: Path, *extra: str) -> int:
+    return main(
+        ["release", "build", "--lake", str(lake), "--out", str(out), "--version", "1.0.0", *extra]
+    )
+
+
+@pytest.fixture(scope="module")
+def bundle(labelled_lake: Path, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("release") / "affordlake-1.0.0"
+    assert _build(labelled_lake, out, "--archive", "tar.zst") == 0
+    return out
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_bundle_layout_matches_the_lake(bundle: Path, labelled_lake: Path):
+    from affordlake.lake import Lake
+    from affordlake.tables import lake_state
+
+    info = json.loads((bundle / layout.RELEASE_INFO).read_text())
+    assert info["source_lake_state"] == lake_state(Lake(labelled_lake))
+    files = _files(bundle)
+    assert sum(n.endswith(".mcap") for n in files) == 18
+    assert sum(n.startswith("data/videos/") and n.endswith(".mp4") for n in files) == 18
+    assert {f"data/tables/{t}.parquet" for t in TABLES} <= set(files)
+    assert not any("rejected_responses" in n or "ingest_" in n for n in files)
+    bag_info = (bundle / "bag-info.txt").read_text()
+    payload = [n for n in files if n.startswith("data/")]
+    oxum = f"{sum(len(files[n]) for n in payload)}.{len(payload)}"
+    assert f"Payload-Oxum: {oxum}\n" in bag_info
+    assert "Release-Version: 1.0.0" in bag_info and "Source-Lake-State: {" in bag_info
+    assert info["tables"]["responses"]["rows"] == 42  # 40 simulated + 2 accepted csv answers
+
+
+def test_parquet_sorted_zstd_with_page_index_and_plain_duckdb_reads_it(bundle: Path, monkeypatch):
+    import duckdb
+    import pyarrow.parquet as pq
+
+    from affordlake.schemas.tables import table_schema
+
+    for table in TABLES:
+        f = pq.ParquetFile(bundle / layout.table_file(table))
+        col = f.metadata.row_group(0).column(0)
+        assert col.compression == "ZSTD"
+        assert col.has_offset_index and col.has_column_index
+        key = list(table_schema(table).key)
+        rows = f.read(columns=key).to_pylist()
+        assert rows == sorted(rows, key=lambda r: tuple(r[k] for k in key))
+    con = duckdb.connect()
+    monkeypatch.chdir(bundle)
+    counts = dict(
+        con.execute(
+            "SELECT parse_filename(filename, true), count(*) FROM"
+            " read_parquet('data/tables/*.parquet', filename=true, union_by_name=true) GROUP BY 1"
+        ).fetchall()
+    )
+    info = json.loads((bundle / layout.RELEASE_INFO).read_text())
+    assert counts == {t: info["tables"][t]["rows"] for t in TABLES}
+    joined = con.execute(
+        "SELECT count(*) FROM 'data/tables/responses.parquet' r"
+        " JOIN 'data/tables/episodes.parquet' e USING (episode_id)"
+        " JOIN 'data/tables/objects.parquet' o ON o.object_id = e.object_id"
+    ).fetchone()[0]
+    assert joined == 42
+
+
+def test_bagit_validates_the_bag(bundle: Path):
+    import bagit
+
+    bag = bagit.Bag(str(bundle))
+    bag.validate()
+    assert bag.info["Release-Version"] == "1.0.0"
+
+
+def test_mlcroissant_validates_and_reads_every_record_set(bundle: Path):
+    import mlcroissant as mlc
+
+    doc = json.loads((bundle / layout.CROISSANT).read_text())
+    assert "http://mlcommons.org/croissant/RAI/1.0" in doc["conformsTo"]
+    assert doc["rai:dataAnnotationProtocol"] and doc["rai:annotatorDemographics"]
+    ds = mlc.Dataset(jsonld=bundle / layout.CROISSANT)
+    assert [rs.name for rs in ds.metadata.record_sets] == list(TABLES)
+    info = json.loads((bundle / layout.RELEASE_INFO).read_text())
+    for table in TABLES:
+        records = list(ds.records(table))
+        assert len(records) == info["tables"][table]["rows"], table
+    first = next(iter(ds.records("episodes")))
+    assert first["episodes/episode_id"].decode().startswith("002_master_chef_can-s0-")
+
+
+def test_datasets_loads_each_config_offline(bundle: Path, tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
+    monkeypatch.setenv("HF_DATASETS_CACHE", str(tmp_path / "hf" / "datasets"))
+    import datasets
+
+    assert datasets.get_dataset_config_names(str(bundle)) == list(TABLES)
+    card = (bundle / layout.CARD).read_text()
+    assert 'task_categories:\n- "robotics"' in card and "simulated crowd" in card
+    for config, rows in (("episodes", 18), ("responses", 42)):
+        ds = datasets.load_dataset(str(bundle), config, cache_dir=str(tmp_path / "hf" / "c"))
+        assert ds["train"].num_rows == rows
+
+
+def test_verify_passes_then_names_each_tampering(bundle: Path, tmp_path, capsys):
+    assert main(["release", "verify", str(bundle)]) == 0
+    assert main(["release", "verify", str(bundle) + ".tar.zst"]) == 0
+    copy = tmp_path / "copy"
+    shutil.copytree(bundle, copy)
+    parquet = copy / layout.table_file("responses")
+    mcap = sorted((copy / "data/episodes").rglob("*.mcap"))[3]
+    video = sorted((copy / "data/videos").rglob("*.mp4"))[0]
+    for path, at in ((parquet, 100), (mcap, mcap.stat().st_size // 2)):
+        data = bytearray(path.read_bytes())
+        data[at] ^= 0xFF
+        path.write_bytes(bytes(data))
+    video.unlink()
+    (copy / "data" / "smuggled.txt").write_text("not in the manifest")
+    capsys.readouterr()
+    assert main(["release", "verify", str(copy), "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    named = {p["path"]: p["problem"] for p in report["problems"]}
+    rel = lambda p: p.relative_to(copy).as_posix()  # noqa: E731
+    assert "sha256" in named[rel(parquet)]
+    assert "sha256" in named[rel(mcap)]
+    assert named[rel(video)].startswith("missing")
+    assert named["data/smuggled.txt"].startswith("extra")
+    assert not report["ok"]
+    # --fast: sizes and counts only, still sees the missing and the extra file
+    assert main(["release", "verify", str(copy), "--fast"]) == 1
+    out = capsys.readouterr().out
+    assert rel(video) in out and "data/smuggled.txt" in out and "FAILED" in out
+
+
+def test_verify_names_size_changes_and_symlinks(bundle: Path, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(bundle, copy)
+    mcap = sorted((copy / "data/episodes").rglob("*.mcap"))[0]
+    mcap.write_bytes(mcap.read_bytes()[:-100])  # truncated
+    (copy / "data" / "link.parquet").symlink_to(copy / layout.table_file("labels"))
+    assert main(["release", "verify", str(copy)]) == 1
+    out = capsys.readouterr().out
+    assert f"{mcap.relative_to(copy).as_posix()}: altered: " in out
+    assert "data/link.parquet: symlink" in out
+
+
+def test_two_builds_are_byte_identical_archives_included(labelled_lake, bundle, tmp_path):
+    again = tmp_path / bundle.name
+    assert _build(labelled_lake, again, "--archive", "tar.zst") == 0
+    assert _files(again) == _files(bundle)
+    assert (tmp_path / f"{bundle.name}.tar.zst").read_bytes() == Path(
+        f"{bundle}.tar.zst"
+    ).read_bytes()
+    zips = []
+    for name in ("a", "b"):
+        out = tmp_path / name / "rel"
+        assert _build(labelled_lake, out, "--archive", "zip", "--no-video") == 0
+        zips.append(Path(f"{out}.zip").read_bytes())
+    assert zips[0] == zips[1]
+    assert main(["release", "verify", str(tmp_path / "a" / "rel.zip")]) == 0
+
+
+def test_where_picks_episodes_and_only_what_they_bring(labelled_lake, bundle, tmp_path, capsys):
+    import duckdb
+
+    out = tmp_path / "mugs"
+    assert _build(labelled_lake, out, "--where", "object_id = '025_mug'", "--no-video") == 0
+    assert main(["release", "verify", str(out)]) == 0
+    t = lambda name: f"'{out / layout.table_file(name)}'"  # noqa: E731
+    con = duckdb.connect()
+    assert con.execute(f"SELECT DISTINCT object_id FROM {t('episodes')}").fetchall() == [
+        ("025_mug",)
+    ]
+    assert con.execute(f"SELECT object_id FROM {t('objects')}").fetchall() == [("025_mug",)]
+    stray = con.execute(
+        f"SELECT count(*) FROM {t('responses')} WHERE episode_id NOT IN"
+        f" (SELECT episode_id FROM {t('episodes')})"
+    ).fetchone()[0]
+    assert stray == 0
+    people = {
+        r[0] for r in con.execute(f"SELECT participant_id FROM {t('participants')}").fetchall()
+    }
+    answered = {
+        r[0] for r in con.execute(f"SELECT participant_id FROM {t('responses')}").fetchall()
+    }
+    assert people == answered and people
+    labels = con.execute(
+        f"SELECT count(*) FROM {t('response_labels')} WHERE response_id NOT IN"
+        f" (SELECT response_id FROM {t('responses')})"
+    ).fetchone()[0]
+    assert labels == 0
+    assert not (out / "data" / "videos").exists()
+    assert (
+        con.execute(
+            f"SELECT count(*) FROM {t('episodes')} WHERE video_path IS NOT NULL"
+        ).fetchone()[0]
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["release", "diff", str(bundle), str(out), "--json"]) == 0
+    changes = json.loads(capsys.readouterr().out)
+    assert len(changes["rows"]["episodes"]["removed"]) == 16
+    assert changes["rows"]["episodes"]["added"] == changes["rows"]["episodes"]["changed"] == []
+    assert changes["schema"] == {} and changes["vocabulary"] == {}
+    assert main(["release", "diff", str(bundle), str(out)]) == 0
+    assert "episodes: 0 added, 16 removed, 0 changed" in capsys.readouterr().out
+
+
+def test_no_private_data_enters_a_bundle(labelled_lake, bundle):
+    import zstandard
+
+    key = (labelled_lake / "meta" / "pseudonym.key").read_bytes()
+    forbidden = [w.encode() for w in RAW_WORKER_IDS] + [b"CACHEMARKER", b"SQLite format 3", key]
+    forbidden += [b"answers.sqlite", b"pseudonym.key"]
+    blobs = _files(bundle)
+    with open(f"{bundle}.tar.zst", "rb") as f:
+        blobs["<archive>"] = zstandard.ZstdDecompressor().stream_reader(f).read()
+    for name, data in blobs.items():
+        for word in forbidden:
+            assert word not in data, (name, word[:20])
+    assert all(not n.startswith(("survey", "cache", "meta")) for n in blobs)
+
+
+def test_bad_inputs_one_line_and_nothing_written(labelled_lake, bundle, tmp_path, capsys):
+    cases = [
+        (["--where", "no_such_column = 1"], "not a valid predicate on episodes"),
+        (["--where", "object_id = 'nope'"], "matches no episode"),
+        (["--version", "v1"], "expected X.Y.Z"),
+    ]
+    for extra, message in cases:
+        out = tmp_path / "out"
+        assert _build(labelled_lake, out, *extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("affordlake: error:") and message in err[0]
+        assert not out.exists()
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "keep.txt").write_text("mine")
+    assert _build(labelled_lake, full) == 2
+    assert "not an empty folder" in capsys.readouterr().err
+    assert [p.name for p in full.iterdir()] == ["keep.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]  # no temp folders left
+    archive = Path(f"{bundle}.tar.zst").read_bytes()
+    truncated = tmp_path / "cut.tar.zst"
+    truncated.write_bytes(archive[: len(archive) // 2])
+    assert main(["release", "verify", str(truncated)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "truncated or corrupt archive" in err[0]
+    tampered = tmp_path / "bad.tar.zst"
+    data = bytearray(archive)
+    data[len(data) // 3] ^= 0x55
+    tampered.write_bytes(bytes(data))
+    rc = main(["release", "verify", str(tampered)])
+    cap = capsys.readouterr()
+    assert rc in (1, 2)
+    if rc == 2:
+        assert "truncated or corrupt archive" in cap.err
+    else:
+        assert "altered" in cap.out or "unreadable" in cap.out
