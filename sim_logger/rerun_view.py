@@ -87,8 +87,14 @@ def _object_mesh(meta: dict, mcap: Path, ycb_dir: Path | None):
     if obj.get("mesh_source") == "ycb" and ycb_dir is None:
         points = _object_points(mcap)
         hull = trimesh.convex.convex_hull(points)
-        return hull.vertices, hull.faces, "convex hull of the logged collision points (--ycb-dir for the scan)"
-    specs = {s.object_id: s for s in load_catalog(ycb_dir if obj.get("mesh_source") == "ycb" else None)}
+        return (
+            hull.vertices,
+            hull.faces,
+            "convex hull of the logged collision points (--ycb-dir for the scan)",
+        )
+    specs = {
+        s.object_id: s for s in load_catalog(ycb_dir if obj.get("mesh_source") == "ycb" else None)
+    }
     spec = specs.get(obj["object_id"])
     if spec is None:
         raise AffordlakeError(f"{mcap}: object {obj['object_id']!r} is not in the catalog")
@@ -148,6 +154,7 @@ def panel_text(row: dict, responses: list[dict], labels: list[str], prediction, 
         f"moved {row['translation_m']:.3f} m {_fmt([row['e_dx'], row['e_dy'], row['e_dz']])},"
         f" rotated {row['rotation_deg']:.1f}°, final tilt {row['final_tilt_deg']:.1f}°, yaw change"
         f" {row['yaw_change_deg']:.1f}°",
+        "",
         f"contact: {'yes' if row['any_contact'] else 'no'}"
         + (
             f", first at {row['first_contact_s']:.2f} s, {row['contact_steps']} steps, max"
@@ -163,6 +170,7 @@ def panel_text(row: dict, responses: list[dict], labels: list[str], prediction, 
         lines += [
             f"## Majority labels ({ep.responses} answers that passed the checks)",
             f"canonical: **{ep.majority}** ({ep.majority_share:.0%}{', tie' if ep.tie else ''})",
+            "",
             f"valid (ticked by more than half): {', '.join(ep.valid_majority) or 'none'}",
             "",
         ]
@@ -170,7 +178,10 @@ def panel_text(row: dict, responses: list[dict], labels: list[str], prediction, 
         lines += ["## Majority labels", "no answers that passed the checks", ""]
     lines += [f"## Responses ({len(responses)})", ""]
     if responses:
-        lines += ["| response | source | canonical | valid labels | freeform | checks |", "|---|---|---|---|---|---|"]
+        lines += [
+            "| response | source | canonical | valid labels | freeform | checks |",
+            "|---|---|---|---|---|---|",
+        ]
         for r in responses:
             lines.append(
                 f"| {r['response_id']} | {r['source']} | {r['canonical_label'] or ''} |"
@@ -244,7 +255,9 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(
         "world/floor",
-        rr.Boxes3D(centers=[[0.0, 0.0, -0.0025]], half_sizes=[[0.8, 0.6, 0.0025]], colors=[(90, 90, 96)]),
+        rr.Boxes3D(
+            centers=[[0.0, 0.0, -0.0025]], half_sizes=[[0.8, 0.6, 0.0025]], colors=[(90, 90, 96)]
+        ),
         static=True,
     )
 
@@ -256,11 +269,15 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
         columns=rr.Transform3D.columns(translation=obj[:, :3], quaternion=obj[:, 3:]),
     )
     centroid = json.loads(meta.get("collision", "{}")).get("centroid_in_mesh_m", [0.0, 0.0, 0.0])
-    rec.log("world/object/mesh", rr.Transform3D(translation=[-float(c) for c in centroid]), static=True)
+    rec.log(
+        "world/object/mesh", rr.Transform3D(translation=[-float(c) for c in centroid]), static=True
+    )
     vertices, faces, mesh_note = _object_mesh(meta, mcap, ycb_dir)
     rec.log(
         "world/object/mesh",
-        rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces, albedo_factor=COLORS["object"]),
+        rr.Mesh3D(
+            vertex_positions=vertices, triangle_indices=faces, albedo_factor=COLORS["object"]
+        ),
         static=True,
     )
 
@@ -296,7 +313,9 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
 
     # the tool's path, start and end marked (Fig. 4)
     ee = log.ee_poses[:, :3]
-    rec.log("world/ee_path", rr.LineStrips3D([ee], colors=[(80, 160, 255)], radii=0.002), static=True)
+    rec.log(
+        "world/ee_path", rr.LineStrips3D([ee], colors=[(80, 160, 255)], radii=0.002), static=True
+    )
     rec.log(
         "world/ee_path/ends",
         rr.Points3D(
@@ -322,7 +341,9 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
         rec.send_columns(
             "camera",
             indexes=[rr.TimeColumn(TIMELINE, duration=[t for t, _ in log.video_packets])],
-            columns=rr.VideoStream.columns(sample=[np.frombuffer(d, np.uint8) for _, d in log.video_packets]),
+            columns=rr.VideoStream.columns(
+                sample=[np.frombuffer(d, np.uint8) for _, d in log.video_packets]
+            ),
         )
 
     # plots
@@ -377,7 +398,9 @@ def _log_contacts(rec, log, meta: dict) -> None:
         )
         if i + 1 == len(keys) or keys[i + 1] > t + 1.5 * dt:
             rec.set_time(TIMELINE, duration=t + dt)
-            rec.log("world/contacts", rr.Arrows3D(origins=np.zeros((0, 3)), vectors=np.zeros((0, 3))))
+            rec.log(
+                "world/contacts", rr.Arrows3D(origins=np.zeros((0, 3)), vectors=np.zeros((0, 3)))
+            )
     rec.reset_time()
 
 
@@ -406,7 +429,10 @@ def view(
         many = len(ids) > 1 or save.suffix != ".rrd"
         if many and save.exists() and not save.is_dir():
             raise AffordlakeError(f"--save {save}: several episodes need a folder, this is a file")
-    labels = [r["label_id"] for r in source.rows("SELECT label_id FROM labels ORDER BY label_order, label_id")]
+    labels = [
+        r["label_id"]
+        for r in source.rows("SELECT label_id FROM labels ORDER BY label_order, label_id")
+    ]
     written = []
     for eid in ids:
         row = _episode_row(source, eid)

@@ -1,0 +1,169 @@
+"""The arm in the episode log, and ``affordlake view``: Rerun recordings of episodes."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from affordlake.cli import main
+from affordlake.lake import Lake
+from affordlake.sim_logger.reader import read_episode, read_metadata
+from affordlake.sim_logger.robot import LINK_NAMES
+
+EPISODE = ("002_master_chef_can", "002_master_chef_can-s0-0001")
+
+
+def _rerun() -> str:
+    exe = Path(sys.executable).with_name("rerun")
+    if not exe.is_file():
+        pytest.skip("no rerun CLI")
+    return str(exe)
+
+
+def test_every_panda_link_is_in_tf_at_the_pose_rate(sim_lake):
+    path = Lake(sim_lake).episode_mcap(*EPISODE)
+    meta = read_metadata(path)
+    assert meta["schema_version"] == "2"
+    robot = json.loads(meta["robot"])
+    assert robot["urdf"] == "franka_panda/panda.urdf" and robot["link_frames"] == list(LINK_NAMES)
+    log = read_episode(path)
+    assert list(log.link_poses) == list(LINK_NAMES)
+    for poses in log.link_poses.values():
+        assert poses.shape == (len(log.times_s), 7)
+    # the tool point is rigidly fixed to the hand: their distance never changes
+    gap = np.linalg.norm(log.link_poses["panda_hand"][:, :3] - log.ee_poses[:, :3], axis=1)
+    assert gap.std() < 1e-6 and 0.09 < gap.mean() < 0.12
+    # and the arm moves: the wrist travels with the tool
+    assert np.ptp(log.link_poses["panda_link7"][:, 0]) > 0.01
+
+
+def test_a_schema_1_episode_without_links_still_reads(sim_episode, tmp_path):
+    from affordlake.sim_logger.mcap_writer import episode_metadata, write_episode_mcap
+
+    rec = sim_episode("055_baseball", index=3)
+    rec.link_poses = None  # as schema_version 1 logged it
+    meta = episode_metadata(rec, {"object_id": "055_baseball"}, "", {})
+    meta["schema_version"] = "1"
+    del meta["robot"]
+    path = tmp_path / "old.mcap"
+    write_episode_mcap(path, rec, [], meta)
+    log = read_episode(path)
+    assert log.link_poses == {} and len(log.object_poses) == len(rec.times_s)
+
+
+@pytest.fixture(scope="module")
+def mug_release(labelled_lake, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("view") / "mugs"
+    argv = ["release", "build", "--lake", str(labelled_lake), "--out", str(out)]
+    assert main([*argv, "--version", "0.1.0", "--where", "object_id = '025_mug'"]) == 0
+    return out
+
+
+def test_view_save_from_a_release_holds_meshes_transforms_video_contacts_text(
+    mug_release, tmp_path
+):
+    import duckdb
+
+    episodes = str(mug_release / "data/tables/episodes.parquet")
+    eid = duckdb.sql(
+        f"SELECT episode_id FROM '{episodes}' WHERE any_contact ORDER BY 1"
+    ).fetchone()[0]
+    rrd = tmp_path / "episode.rrd"
+    assert main(["view", eid, "--lake", str(mug_release), "--save", str(rrd)]) == 0
+    verify = subprocess.run(
+        [_rerun(), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120
+    )
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+    printed = subprocess.run(
+        [_rerun(), "rrd", "print", str(rrd)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
+    columns: dict[str, set[str]] = {}
+    for line in printed.splitlines():
+        if " - data columns: [" in line:
+            entity = line.split(" - data columns: [")[0].rsplit(" - ", 1)[-1]
+            cols = line.split(" - data columns: [")[1].rstrip("]").split()
+            columns.setdefault(entity, set()).update(c.rsplit("@", 1)[-1] for c in cols)
+    assert "Mesh3D:vertex_positions" in columns["/world/object/mesh"]
+    assert "Transform3D:translation" in columns["/world/object"]
+    arm = [
+        e
+        for e, c in columns.items()
+        if e.startswith("/world/robot/")
+        and e.endswith("/visual")
+        and "Mesh3D:triangle_indices" in c
+    ]
+    assert len(arm) >= 8
+    moving = [
+        e
+        for e, c in columns.items()
+        if e.startswith("/world/robot/") and "Transform3D:quaternion" in c
+    ]
+    assert len(moving) == len(LINK_NAMES)
+    assert "VideoStream:sample" in columns["/camera"]
+    assert "Arrows3D:vectors" in columns["/world/contacts"]
+    assert "TextDocument:text" in columns["/info"]
+    assert "Scalars:scalars" in columns["/plots/contact_force"]
+    assert "LineStrips3D:strips" in columns["/world/ee_path"]
+
+
+def test_view_where_saves_one_recording_per_episode(labelled_lake, tmp_path, capsys):
+    out = tmp_path / "recordings"
+    argv = ["view", "--lake", str(labelled_lake), "--where", "object_id = '055_baseball'"]
+    assert main([*argv, "--limit", "1", "--save", str(out)]) == 0
+    assert [p.name for p in out.iterdir()] == ["055_baseball-s0-0000.rrd"]
+    assert "saved" in capsys.readouterr().out
+
+
+def test_view_bad_inputs_say_one_line_and_write_nothing(labelled_lake, tmp_path, capsys):
+    rrd = tmp_path / "x.rrd"
+    cases = [
+        (["no_such-episode"], "unknown episode id 'no_such-episode'"),
+        (["--where", "object_id = 'nope'"], "matches no episode"),
+        (["--where", "bogus_column > 1"], "not a valid predicate"),
+        ([], "give an EPISODE_ID or --where"),
+    ]
+    for extra, message in cases:
+        assert main(["view", *extra, "--lake", str(labelled_lake), "--save", str(rrd)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("affordlake: error:") and message in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_text_panel_has_action_effect_responses_and_majority(labelled_lake):
+    from affordlake.sim_logger.rerun_view import EpisodeSource, _episode_row, _responses, panel_text
+
+    source = EpisodeSource.open(labelled_lake)
+    row = _episode_row(source, "025_mug-s0-0000")
+    responses = _responses(source, "025_mug-s0-0000")
+    labels = [
+        r["label_id"] for r in source.rows("SELECT label_id FROM labels ORDER BY label_order")
+    ]
+    text = panel_text(row, responses, labels, None, "procedural mesh")
+    assert "## Action (object-centred, m)" in text and "## Effect" in text
+    assert f"## Responses ({len(responses)})" in text
+    assert "| web | push | push, touch | pushed | passed |" in text  # the csv answer
+    assert "## Majority labels (" in text and "canonical: **" in text
+    with_model = panel_text(
+        row, responses, labels, {"probabilities": {"push": 0.8, "touch": 0.3}, "best": "push"}, "m"
+    )
+    assert "## Model prediction: **push**" in with_model and "push 0.80, touch 0.30" in with_model
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("affordlake.models.predict") is not None,
+    reason="issue 8's predict_labels exists: test --model with a trained model instead",
+)
+def test_view_model_without_the_predict_module_is_a_clear_error(labelled_lake, tmp_path, capsys):
+    argv = ["view", "025_mug-s0-0000", "--lake", str(labelled_lake), "--model", str(tmp_path)]
+    assert main([*argv, "--save", str(tmp_path / "x.rrd")]) == 2
+    assert "has no affordlake.models.predict" in capsys.readouterr().err
