@@ -1,8 +1,8 @@
 """``affordlake demo``: the whole pipeline on the embedded default, end to end.
 
 Simulate episodes of the 9 catalog objects, ingest them, let the simulated
-crowd label them, run every query, draw the paper's figures and measure
-agreement. Each step resumes: re-running the demo on the same lake adds
+crowd label them, run every query, draw the paper's figures, measure
+agreement, and build and verify a release of the lake. Each step resumes: re-running the demo on the same lake adds
 nothing and re-prints the summary.
 """
 
@@ -12,11 +12,14 @@ import argparse
 import os
 from pathlib import Path
 
+from affordlake.errors import AffordlakeError
+
 # The embedded default: 9 objects x 10 episodes, labelled by ~448 simulated answers
 # (the paper's count), so Dawid-Skene has episodes with >= 3 answers.
 EPISODES_PER_OBJECT = 10
 RESPONSES = 448
 SUMMARY_ROWS = 12
+RELEASE_VERSION = "1.0.0"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -72,13 +75,47 @@ def run(args: argparse.Namespace) -> int:
     print(format_report(agreement_report(lake, out=reports / "agreement.csv"), per_episode=False))
     print(f"per-episode majority vote and Dawid-Skene: {reports / 'agreement.csv'}")
 
+    console.rule("6. a dataset release of the lake (BagIt + Hugging Face + Croissant), verified")
+    release = _release(lake)
+
     first = sorted(lake.glob("episodes/*/*.mcap"))[0]
     console.rule("where things are")
     print(f"lake:     {lake}/  (tables/, episodes/, videos/, meta/info.json)")
     print(f"reports:  {reports}/  (every query as CSV, Figs. 5-8 as PNG and SVG)")
     print(f"an episode in Rerun:  .venv/bin/rerun {first}")
+    print(f"release:  {release}/  (verify: .venv/bin/affordlake release verify {release})")
+    print(
+        f"view one with its arm, object and labels:  .venv/bin/affordlake view {first.stem}"
+        f" --lake {release}"
+    )
     print(f'ad-hoc SQL:           .venv/bin/affordlake sql --lake {lake} "SELECT * FROM episodes"')
     return 1 if batch.failed else 0
+
+
+def _release(lake: Path) -> Path:
+    """Build ``LAKE/releases/<version>`` once (a rerun reuses it) and verify it."""
+    import json
+    import shutil
+
+    from affordlake.lake import Lake
+    from affordlake.release.build import build_release
+    from affordlake.release.verify import verify_release
+    from affordlake.tables import lake_state
+
+    out = lake / "releases" / f"affordlake-demo-{RELEASE_VERSION}"
+    info = out / "release.json"
+    if info.exists() and json.loads(info.read_text())["source_lake_state"] != lake_state(
+        Lake(lake)
+    ):
+        shutil.rmtree(out)  # the demo's own release of an older state of the lake
+    if not out.exists():
+        result = build_release(lake, out, RELEASE_VERSION)
+        print(f"built {out}: {result.episodes} episodes, {result.payload_files} payload files")
+    report = verify_release(out)
+    print(report.text())
+    if not report.ok:
+        raise AffordlakeError(f"{out}: the release does not verify")
+    return out
 
 
 def _print_queries(lake: Path, reports: Path) -> None:
