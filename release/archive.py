@@ -91,7 +91,8 @@ def archive_kind(path: Path) -> str | None:
     return next((k for k in ("tar.zst", "zip") if name.endswith("." + k)), None)
 
 
-def _unsafe(name: str) -> str | None:
+def unsafe_name(name: str) -> str | None:
+    """Why a member or manifest name could point outside its folder (None when it cannot)."""
     pure = PurePosixPath(name)
     if name.startswith("/") or pure.is_absolute():
         return "absolute path"
@@ -127,7 +128,7 @@ def _extract_tar_zst(archive: Path, dest: Path) -> list[tuple[str, str]]:
             data = io.BufferedReader(reader, buffer_size=1 << 20)
             with tarfile.open(fileobj=data, mode="r|") as tar:
                 for member in tar:
-                    why = _unsafe(member.name)
+                    why = unsafe_name(member.name)
                     if why is None and not (member.isfile() or member.isdir()):
                         why = "link or special file"
                     if why:
@@ -153,7 +154,7 @@ def _extract_zip(archive: Path, dest: Path) -> list[tuple[str, str]]:
     refused = []
     with zipfile.ZipFile(archive) as zf:
         for info in zf.infolist():
-            why = _unsafe(info.filename)
+            why = unsafe_name(info.filename)
             mode = info.external_attr >> 16
             if why is None and stat.S_ISLNK(mode):
                 why = "link or special file"

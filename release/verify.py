@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 
 from affordlake.release import layout
+from affordlake.release.archive import unsafe_name
 from affordlake.release.bag import parse_bag_info, parse_manifest, sha256_file
 
 # (child table, column, parent table, column): what a release's rows point at.
@@ -66,15 +67,6 @@ class Report:
         return "\n".join(lines)
 
 
-def _unsafe_name(name: str) -> str | None:
-    pure = PurePosixPath(name)
-    if name.startswith("/") or pure.is_absolute():
-        return "absolute path in the manifest"
-    if ".." in pure.parts:
-        return "path with '..' in the manifest"
-    return None
-
-
 def _walk(root: Path, report: Report) -> set[str]:
     """Every regular file under root, relative; symlinks and special files are problems."""
     found = set()
@@ -101,9 +93,9 @@ def _read_manifest(root: Path, name: str, report: Report) -> dict[str, str]:
         report.add(name, f"malformed line {line[:60]!r}")
     safe = {}
     for rel, digest in entries.items():
-        why = _unsafe_name(rel)
+        why = unsafe_name(rel)
         if why:
-            report.add(rel, why)
+            report.add(rel, f"{why} in {name}")
         else:
             safe[rel] = digest
     return safe

@@ -280,3 +280,35 @@ def test_bad_inputs_one_line_and_nothing_written(labelled_lake, bundle, tmp_path
         assert "truncated or corrupt archive" in cap.err
     else:
         assert "altered" in cap.out or "unreadable" in cap.out
+
+
+def test_unsafe_names_in_manifest_and_archive_are_named(bundle: Path, tmp_path, capsys):
+    import io
+    import tarfile
+
+    import zstandard
+
+    copy = tmp_path / "rel"
+    shutil.copytree(bundle, copy)
+    with open(copy / layout.MANIFEST, "a") as f:
+        f.write(f"{'0' * 64}  ../outside.txt\n{'1' * 64}  /etc/passwd\n")
+    archive = tmp_path / "rel.tar.zst"
+    with (
+        open(archive, "wb") as raw,
+        zstandard.ZstdCompressor().stream_writer(raw) as zst,
+        tarfile.open(fileobj=zst, mode="w|") as tar,
+    ):
+        tar.add(copy, arcname="rel")
+        evil = tarfile.TarInfo("rel/../evil.txt")
+        evil.size = 4
+        tar.addfile(evil, io.BytesIO(b"evil"))
+        link = tarfile.TarInfo("rel/data/link")
+        link.type, link.linkname = tarfile.SYMTYPE, "/etc/passwd"
+        tar.addfile(link)
+    assert main(["release", "verify", str(archive)]) == 1
+    out = capsys.readouterr().out
+    assert "rel/../evil.txt: archive member refused: path with '..'" in out
+    assert "rel/data/link: archive member refused: link or special file" in out
+    assert "../outside.txt: path with '..' in manifest-sha256.txt" in out
+    assert "/etc/passwd: absolute path in manifest-sha256.txt" in out
+    assert not (tmp_path / "evil.txt").exists()
