@@ -75,7 +75,7 @@ def _write_table(table: pa.Table, name: str, root: Path, max_bytes: int) -> list
     parts = min(table.num_rows, -(-size // max_bytes))
     per = -(-table.num_rows // parts)
     out = []
-    for i in range(parts):
+    for i in range(-(-table.num_rows // per)):  # no empty last part
         rel = layout.table_file(name, i)
         _write_parquet(table.slice(i * per, per), name, root / rel)
         out.append(rel)

@@ -312,3 +312,24 @@ def test_unsafe_names_in_manifest_and_archive_are_named(bundle: Path, tmp_path, 
     assert "../outside.txt: path with '..' in manifest-sha256.txt" in out
     assert "/etc/passwd: absolute path in manifest-sha256.txt" in out
     assert not (tmp_path / "evil.txt").exists()
+
+
+def test_a_large_table_is_split_and_every_reader_follows(labelled_lake, tmp_path, monkeypatch):
+    import mlcroissant as mlc
+
+    from affordlake.release.build import build_release
+    from affordlake.release.verify import verify_release
+
+    out = tmp_path / "split"
+    build_release(labelled_lake, out, "1.0.0", video=False, max_table_bytes=8000)
+    parts = sorted(p.name for p in (out / layout.TABLES_DIR).glob("episodes-*.parquet"))
+    assert len(parts) >= 2 and not (out / layout.table_file("episodes")).exists()
+    assert verify_release(out).ok
+    records = list(mlc.Dataset(jsonld=out / layout.CROISSANT).records("episodes"))
+    assert len(records) == 18
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
+    import datasets
+
+    ds = datasets.load_dataset(str(out), "episodes", cache_dir=str(tmp_path / "hf" / "c"))
+    assert ds["train"].num_rows == 18
