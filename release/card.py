@@ -15,8 +15,8 @@ from affordlake.schemas.dictionary import table_section
 from affordlake.schemas.tables import table_schema
 
 SEED_PAPER = (
-    'A. Allevato, E. S. Short, M. Pryor, A. L. Thomaz, "Learning Labeled Robot Affordance'
-    ' Models Using Simulations and Crowdsourcing", RSS 2020 workshop / arXiv'
+    'Allevato et al., "Learning Labeled Robot Affordance Models Using Simulations and'
+    ' Crowdsourcing"'
 )
 YCB = (
     'B. Calli, A. Walsman, A. Singh, S. Srinivasa, P. Abbeel, A. M. Dollar, "Benchmarking in'
