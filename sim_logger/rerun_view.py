@@ -11,6 +11,7 @@ responses and majority labels (and a model's prediction), and a layout.
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -433,7 +434,9 @@ def view(
         r["label_id"]
         for r in source.rows("SELECT label_id FROM labels ORDER BY label_order, label_id")
     ]
-    written = []
+    written: list[Path] = []
+    server: str | None = None
+    keep = []  # a served recording lives as long as its stream
     for eid in ids:
         row = _episode_row(source, eid)
         mcap = source.root / row["mcap_path"]
@@ -450,11 +453,21 @@ def view(
                 rec.disconnect()
             written.append(target)
             continue
-        if web:
-            uri = rec.serve_grpc(default_blueprint=blueprint())
-            rr.serve_web_viewer(connect_to=uri)
+        if web and server is None:
+            server = rec.serve_grpc(default_blueprint=blueprint())
+            rr.serve_web_viewer(connect_to=server)
+        elif web:  # the other episodes join the first one's server
+            rec.connect_grpc(server, default_blueprint=blueprint())
         else:
             rec.spawn(default_blueprint=blueprint())
         log_episode(rec, mcap, row, _responses(source, eid), labels, prediction, ycb_dir)
         rec.flush()
+        keep.append(rec)
+    if server is not None:
+        print(f"serving {len(keep)} recordings at {server} in the web viewer; Ctrl-C stops")
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
     return written
