@@ -167,3 +167,21 @@ def test_view_model_without_the_predict_module_is_a_clear_error(labelled_lake, t
     argv = ["view", "025_mug-s0-0000", "--lake", str(labelled_lake), "--model", str(tmp_path)]
     assert main([*argv, "--save", str(tmp_path / "x.rrd")]) == 2
     assert "has no affordlake.models.predict" in capsys.readouterr().err
+
+
+def test_a_ycb_episode_uses_the_scan_or_says_it_shows_the_hull(sim_lake, ycb_sample):
+    from affordlake.errors import AffordlakeError
+    from affordlake.sim_logger.rerun_view import _object_mesh
+
+    path = Lake(sim_lake).episode_mcap(*EPISODE)
+    meta = read_metadata(path)
+    obj = json.loads(meta["object"])
+    as_ycb = dict(meta, object=json.dumps({**obj, "mesh_source": "ycb"}))
+    vertices, faces, note = _object_mesh(as_ycb, path, None)
+    assert "convex hull" in note and "--ycb-dir" in note
+    assert len(faces) > 20 and np.ptp(vertices[:, 2]) == pytest.approx(
+        obj["dimensions_m"][2], rel=0.05
+    )
+    # the sample's real scan is not the mesh this (procedural) episode was simulated with
+    with pytest.raises(AffordlakeError, match="differs from the one simulated"):
+        _object_mesh(as_ycb, path, ycb_sample)
