@@ -333,3 +333,49 @@ def test_a_large_table_is_split_and_every_reader_follows(labelled_lake, tmp_path
 
     ds = datasets.load_dataset(str(out), "episodes", cache_dir=str(tmp_path / "hf" / "c"))
     assert ds["train"].num_rows == 18
+
+
+def _resign(root: Path) -> None:
+    """Rewrite the manifests and sizes to match the files: tampering that hashes cannot see."""
+    from affordlake.release.bag import manifest_text, sha256_file
+
+    payload = {p.relative_to(root).as_posix(): p for p in (root / "data").rglob("*") if p.is_file()}
+    (root / layout.MANIFEST).write_text(
+        manifest_text({r: sha256_file(p) for r, p in payload.items()})
+    )
+    info = json.loads((root / layout.RELEASE_INFO).read_text())
+    info["files"] = {r: p.stat().st_size for r, p in sorted(payload.items())}
+    (root / layout.RELEASE_INFO).write_text(json.dumps(info))
+    bag_info = (root / layout.BAG_INFO).read_text().splitlines()
+    oxum = f"{sum(p.stat().st_size for p in payload.values())}.{len(payload)}"
+    lines = [f"Payload-Oxum: {oxum}" if x.startswith("Payload-Oxum") else x for x in bag_info]
+    (root / layout.BAG_INFO).write_text("\n".join(lines) + "\n")
+    tags = {n: sha256_file(root / n) for n in layout.TAG_FILES}
+    (root / layout.TAG_MANIFEST).write_text(manifest_text(tags))
+
+
+def test_verify_checks_references_and_streams_beyond_the_hashes(bundle: Path, tmp_path, capsys):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    copy = tmp_path / "copy"
+    shutil.copytree(bundle, copy)
+    path = copy / layout.table_file("responses")
+    table = pq.read_table(path)
+    ids = table["episode_id"].to_pylist()
+    ids[0] = "ghost-episode"
+    table = table.set_column(
+        table.schema.get_field_index("episode_id"), "episode_id", pa.array(ids)
+    )
+    pq.write_table(table, path, compression="zstd")
+    video = sorted((copy / "data/videos").rglob("*.mp4"))[1]
+    video.write_bytes(b"\x00" * 4096)
+    _resign(copy)
+    assert main(["release", "verify", str(copy)]) == 1
+    out = capsys.readouterr().out
+    assert "sha256" not in out and "altered" not in out
+    assert (
+        "data/tables/responses.parquet: 1 rows whose episode_id is not in episodes.episode_id"
+        " (e.g. 'ghost-episode')" in out
+    )
+    assert f"{video.relative_to(copy).as_posix()}: MP4 unreadable" in out
