@@ -211,8 +211,11 @@ def predict(model_dir: Path, row: dict):
         raise AffordlakeError(
             f"--model {model_dir}: this affordlake has no affordlake.models.predict ({exc})"
         ) from exc
-    action = [row[k] for k in ("a_x0", "a_y0", "a_z0", "a_xf", "a_yf", "a_zf")]
-    effect = [row[k] for k in ("e_dx", "e_dy", "e_dz", "e_qx", "e_qy", "e_qz", "e_qw")]
+    # the episodes columns in the order of issue 8's ACTION_FEATURES / EFFECT_FEATURES
+    action = np.array([row[k] for k in ("a_x0", "a_y0", "a_z0", "a_xf", "a_yf", "a_zf")], float)
+    effect = np.array(
+        [row[k] for k in ("e_dx", "e_dy", "e_dz", "e_qx", "e_qy", "e_qz", "e_qw")], float
+    )
     return predict_labels(Path(model_dir), action, effect)
 
 
