@@ -225,7 +225,14 @@ def blueprint():
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="scene"),
+                rrb.Spatial3DView(
+                    origin="world",
+                    name="scene",
+                    # from the camera's side, framing the arm and the object
+                    eye_controls=rrb.EyeControls3D(
+                        position=(0.55, -0.95, 0.6), look_target=(-0.2, 0.0, 0.15), eye_up=(0, 0, 1)
+                    ),
+                ),
                 rrb.TextDocumentView(origin="info", name="labels"),
                 row_shares=[3, 2],
             ),
