@@ -118,6 +118,26 @@ def extract(archive: Path, dest: Path) -> list[tuple[str, str]]:
     raise AffordlakeError(f"{archive}: not a release folder or a .tar.zst/.zip archive")
 
 
+def _place(dest: Path, name: str, plain: bool, is_dir: bool, refused: list) -> Path | None:
+    """Where a member goes, or None (refused, with the reason, or a folder made)."""
+    why = unsafe_name(name) or (None if plain else "link or special file")
+    if why:
+        refused.append((name, why))
+        return None
+    target = dest / name
+    if is_dir:
+        target.mkdir(parents=True, exist_ok=True)
+        return None
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return target
+
+
+def _write_member(src, target: Path) -> None:
+    with open(target, "wb") as out:
+        while chunk := src.read(1 << 20):
+            out.write(chunk)
+
+
 def _extract_tar_zst(archive: Path, dest: Path) -> list[tuple[str, str]]:
     import zstandard
 
@@ -128,21 +148,11 @@ def _extract_tar_zst(archive: Path, dest: Path) -> list[tuple[str, str]]:
             data = io.BufferedReader(reader, buffer_size=1 << 20)
             with tarfile.open(fileobj=data, mode="r|") as tar:
                 for member in tar:
-                    why = unsafe_name(member.name)
-                    if why is None and not (member.isfile() or member.isdir()):
-                        why = "link or special file"
-                    if why:
-                        refused.append((member.name, why))
+                    plain = member.isfile() or member.isdir()
+                    target = _place(dest, member.name, plain, member.isdir(), refused)
+                    if target is None:
                         continue
-                    target = dest / member.name
-                    if member.isdir():
-                        target.mkdir(parents=True, exist_ok=True)
-                        continue
-                    target.parent.mkdir(parents=True, exist_ok=True)
-                    src = tar.extractfile(member)
-                    with open(target, "wb") as out:
-                        while chunk := src.read(1 << 20):
-                            out.write(chunk)
+                    _write_member(tar.extractfile(member), target)
                     if target.stat().st_size != member.size:
                         raise EOFError(f"member {member.name} ends early")
     except zstandard.ZstdError as exc:
@@ -154,21 +164,12 @@ def _extract_zip(archive: Path, dest: Path) -> list[tuple[str, str]]:
     refused = []
     with zipfile.ZipFile(archive) as zf:
         for info in zf.infolist():
-            why = unsafe_name(info.filename)
-            mode = info.external_attr >> 16
-            if why is None and stat.S_ISLNK(mode):
-                why = "link or special file"
-            if why:
-                refused.append((info.filename, why))
+            plain = not stat.S_ISLNK(info.external_attr >> 16)
+            target = _place(dest, info.filename, plain, info.is_dir(), refused)
+            if target is None:
                 continue
-            target = dest / info.filename
-            if info.is_dir():
-                target.mkdir(parents=True, exist_ok=True)
-                continue
-            target.parent.mkdir(parents=True, exist_ok=True)
-            with zf.open(info) as src, open(target, "wb") as out:  # checks each member's CRC
-                while chunk := src.read(1 << 20):
-                    out.write(chunk)
+            with zf.open(info) as src:  # checks each member's CRC
+                _write_member(src, target)
     return refused
 
 
