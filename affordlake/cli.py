@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "affordlake.survey.commands",  # survey
     "affordlake.queries.commands",  # query, plot, sql
     "affordlake.lake_commands",  # lake snapshots|compact|migrate
+    "affordlake.release.commands",  # release
     "affordlake.demo",  # demo
 )
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 RECORD_NAME = "episode"  # the Metadata record's name
-SCHEMA_VERSION = "1"  # the value of the schema_version key
+SCHEMA_VERSION = "2"  # the value of the schema_version key; 2: Panda link frames in /tf, "robot"
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,9 @@ KEYS: tuple[MetadataKey, ...] = (
     MetadataKey("ee_max_error_m", "float", "largest tool-path tracking error", required=False),
     MetadataKey("collision", "json", "the collision model (hulls, volume)", required=False),
     MetadataKey("frame_count", "int", "video frames in the file", required=False),
+    MetadataKey(
+        "robot", "json", "the arm: URDF, base link and frame, link frames in /tf", required=False
+    ),
 )
 
 BY_NAME: dict[str, MetadataKey] = {k.name: k for k in KEYS}

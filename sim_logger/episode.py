@@ -91,6 +91,7 @@ class EpisodeRecord:
     frame_times_s: np.ndarray
     ee_max_error_m: float
     mesh_from_centroid: np.ndarray  # (7,) pose of the mesh frame in the object frame
+    link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7) world link frames
 
     @property
     def effect(self) -> np.ndarray:
@@ -132,6 +133,7 @@ class _Trajectory:
     times: list[float] = field(default_factory=list)
     object_poses: list[tuple] = field(default_factory=list)
     ee_poses: list[tuple] = field(default_factory=list)
+    link_poses: list = field(default_factory=list)  # per sample: (len(robot.LINK_NAMES), 7)
     frames: list[np.ndarray] = field(default_factory=list)
     frame_times: list[float] = field(default_factory=list)
     contacts: list[ContactStep] = field(default_factory=list)
@@ -191,6 +193,7 @@ def run_episode(
         frame_times_s=np.asarray(path.frame_times),
         ee_max_error_m=path.max_error_m,
         mesh_from_centroid=np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]]),
+        link_poses=np.asarray(path.link_poses),
     )
 
 
@@ -279,6 +282,7 @@ def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: 
     path.times.append(t)
     path.object_poses.append((*pos, *orn))
     path.ee_poses.append((*e_pos, *e_orn))
+    path.link_poses.append(robot.link_poses())
     if moving:
         path.max_error_m = max(path.max_error_m, float(np.linalg.norm(e_pos - target)))
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):

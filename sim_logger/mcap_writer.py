@@ -47,12 +47,18 @@ def _stamp(msg_ts, t_ns: int) -> None:
 def _transform(parent: str, child: str, pose: np.ndarray, t_ns: int):
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 
-    tf = FrameTransform(parent_frame_id=parent, child_frame_id=child)
-    _stamp(tf.timestamp, t_ns)
-    tf.translation.x, tf.translation.y, tf.translation.z = map(float, pose[:3])
-    r = tf.rotation
-    r.x, r.y, r.z, r.w = map(float, pose[3:7])
+    tf = FrameTransform()
+    _fill_transform(tf, parent, child, pose, t_ns)
     return tf
+
+
+def _fill_transform(tf, parent: str, child: str, pose, t_ns: int) -> None:
+    """Fill a FrameTransform in place (``transforms.add()`` avoids a copy per link)."""
+    tf.parent_frame_id, tf.child_frame_id = parent, child
+    _stamp(tf.timestamp, t_ns)
+    tf.translation.x, tf.translation.y, tf.translation.z = pose[:3]
+    r = tf.rotation
+    r.x, r.y, r.z, r.w = pose[3:7]
 
 
 def _pose_list(pose: np.ndarray) -> list[float]:
@@ -86,14 +92,28 @@ def episode_metadata(
             "ee_max_error_m": repr(round(rec.ee_max_error_m, 6)),
             "collision": json.dumps(collision, sort_keys=True),
             "frame_count": str(len(rec.frames)),
+            "robot": json.dumps(robot_metadata(), sort_keys=True),
         }
     )
+
+
+def robot_metadata() -> dict:
+    """What a viewer needs to draw the arm: the URDF and the frame of each of its links."""
+    from affordlake.sim_logger.robot import BASE_LINK, LINK_NAMES, URDF
+
+    return {
+        "urdf": URDF,
+        "urdf_package": "pybullet_data",
+        "base_link": BASE_LINK,
+        "base_frame": ROBOT_BASE_FRAME,
+        "link_frames": list(LINK_NAMES),
+    }
 
 
 def _static_transforms(rec: EpisodeRecord):
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-    from affordlake.sim_logger.robot import BASE_POSITION
+    from affordlake.sim_logger.robot import BASE_LINK, BASE_POSITION
 
     cam_pos, cam_q = rec.params.camera.optical_pose()
     msg = FrameTransforms()
@@ -102,6 +122,9 @@ def _static_transforms(rec: EpisodeRecord):
     )
     msg.transforms.append(_transform(WORLD, CAMERA_FRAME, np.concatenate([cam_pos, cam_q]), 0))
     msg.transforms.append(_transform(OBJECT_FRAME, OBJECT_MESH_FRAME, rec.mesh_from_centroid, 0))
+    msg.transforms.append(
+        _transform(ROBOT_BASE_FRAME, BASE_LINK, np.array([0, 0, 0, 0, 0, 0, 1.0]), 0)
+    )
     return msg
 
 
@@ -164,11 +187,16 @@ def write_episode_mcap(
 
     gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), gripper_outline(), 0)
     events.append((0, 1, TOPIC_GRIPPER_POINTS, gripper))
-    for t, obj, ee in zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True):
+    from affordlake.sim_logger.robot import LINK_NAMES
+
+    for i, (t, obj, ee) in enumerate(zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True)):
         ns = _ns(t)
         msg = FrameTransforms()
         msg.transforms.append(_transform(WORLD, OBJECT_FRAME, obj, ns))
         msg.transforms.append(_transform(WORLD, EE_FRAME, ee, ns))
+        if rec.link_poses is not None:
+            for name, pose in zip(LINK_NAMES, rec.link_poses[i].tolist(), strict=True):
+                _fill_transform(msg.transforms.add(), WORLD, name, pose, ns)
         events.append((ns, 2, TOPIC_TF, msg))
     # Contacts each step they exist; an empty cloud at t = 0 and at the step
     # after a contact ends, so a viewer never keeps showing a stale contact.
