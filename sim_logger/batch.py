@@ -1,9 +1,15 @@
-"""Many episodes: deterministic ids, worker processes, resume, progress.
+"""Many episodes: deterministic ids, an executor that runs them, resume, progress.
 
 An episode is finished when its MCAP exists (it is written last, after the
 MP4, each by atomic rename), so a run killed at any point resumes where it
 stopped with no duplicate and no half file. Each episode's result depends only
-on (seed, object, index), never on the worker count or the order.
+on (seed, object, index), never on the worker count, the executor or the order.
+
+An executor turns tasks into outcomes: :class:`LocalExecutor` here (one
+process, or a pool of forked ones, writing into the lake), or
+``affordlake.sim_logger.ray_executor.RayExecutor`` (Ray tasks that hand the
+files back to this process, which writes them). Either way the driver here
+plans, writes what comes back, counts and draws the progress bar.
 """
 
 from __future__ import annotations
@@ -11,18 +17,19 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
-from affordlake.atomic import is_temporary
+from affordlake.atomic import atomic_open, is_temporary
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.sim_logger.catalog import ObjectSpec, load_catalog, select
 from affordlake.sim_logger.episode import EpisodeFailure, SimParams, episode_id
-
-RENDERERS = ("tiny", "egl")
+from affordlake.sim_logger.options import RENDERERS
 
 
 @dataclass
@@ -43,6 +50,37 @@ class Task:
         return episode_id(self.object_id, self.seed, self.index)
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """What became of one task.
+
+    ``files`` are (lake-relative path, bytes) for the driver to write, in
+    order (the MCAP last: it marks the episode done); empty when the worker
+    wrote into the lake itself.
+    """
+
+    episode_id: str
+    status: str  # finished | failed
+    reason: str = ""
+    files: tuple[tuple[str, bytes], ...] = ()
+
+
+@dataclass(frozen=True)
+class Job:
+    """What every worker of one batch needs: where the lake is, the objects, the parameters."""
+
+    lake_root: Path
+    specs: tuple[ObjectSpec, ...]
+    models: dict
+    params: SimParams
+
+
+class Executor(Protocol):
+    """Runs a batch's tasks; yields one outcome per task as each finishes, in any order."""
+
+    def run(self, job: Job, tasks: Sequence[Task]) -> Iterator[Outcome]: ...
+
+
 class _Worker:
     """One process's PyBullet client and the objects it simulates."""
 
@@ -59,7 +97,12 @@ class _Worker:
             Renderer(self.client, params.camera, params.renderer) if params.video else None
         )
 
-    def run(self, task: Task) -> tuple[str, str, str]:
+    def close(self) -> None:
+        import pybullet as p
+
+        p.disconnect(self.client)
+
+    def run(self, task: Task) -> Outcome:
         from affordlake.sim_logger.episode import run_episode
         from affordlake.sim_logger.mcap_writer import episode_metadata, write_episode_mcap
         from affordlake.sim_logger.video import encode_annexb, rgb_to_yuv420p, write_mp4
@@ -71,9 +114,9 @@ class _Worker:
                 self.client, spec, model, task.seed, task.index, self.params, self.renderer
             )
         except EpisodeFailure as exc:
-            return eid, "failed", str(exc)
+            return Outcome(eid, "failed", str(exc))
         except Exception as exc:  # a PyBullet error must not stop the batch
-            return eid, "failed", f"{type(exc).__name__}: {exc}"
+            return Outcome(eid, "failed", f"{type(exc).__name__}: {exc}")
         video_rel = ""
         packets: list[bytes] = []
         if self.params.video:
@@ -91,20 +134,53 @@ class _Worker:
         meta = episode_metadata(rec, spec.metadata(), video_rel, collision)
         points = np.concatenate(model.parts)  # so the 3D view shows the object moving
         write_episode_mcap(self.lake.episode_mcap(task.object_id, eid), rec, packets, meta, points)
-        return eid, "finished", ""
+        return Outcome(eid, "finished")
 
 
 _WORKER: _Worker | None = None
 
 
-def _init_worker(lake_root, specs, models, params) -> None:
+def _init_worker(job: Job) -> None:
     global _WORKER
-    _WORKER = _Worker(lake_root, specs, models, params)
+    _WORKER = _Worker(job.lake_root, job.specs, job.models, job.params)
 
 
-def _run_in_worker(task: Task) -> tuple[str, str, str]:
+def _run_in_worker(task: Task) -> Outcome:
     assert _WORKER is not None
     return _WORKER.run(task)
+
+
+@dataclass(frozen=True)
+class LocalExecutor:
+    """This machine: the tasks in this process (``workers=1``) or in forked worker processes."""
+
+    workers: int = 1
+
+    def run(self, job: Job, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        if self.workers == 1 or len(tasks) == 1:
+            worker = _Worker(job.lake_root, job.specs, job.models, job.params)
+            try:
+                for task in tasks:
+                    yield worker.run(task)
+            finally:
+                worker.close()
+            return
+        # fork: no re-import of the caller's __main__; the parent holds no
+        # PyBullet client, and the workers exist before the progress thread.
+        ctx = multiprocessing.get_context("fork")
+        with cf.ProcessPoolExecutor(
+            max_workers=min(self.workers, len(tasks)),
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(job,),
+        ) as pool:
+            futures = [pool.submit(_run_in_worker, t) for t in tasks]
+            try:
+                for fut in cf.as_completed(futures):
+                    yield fut.result()
+            finally:
+                for f in futures:
+                    f.cancel()
 
 
 def is_done(lake: Lake, task: Task, video: bool) -> bool:
@@ -168,19 +244,24 @@ def simulate(
     renderer: str = "tiny",
     progress: bool = True,
     params: SimParams | None = None,
+    executor: Executor | None = None,
 ) -> BatchResult:
-    """Simulate ``episodes_per_object`` episodes of each object into the lake; resumable."""
+    """Simulate ``episodes_per_object`` episodes of each object into the lake; resumable.
+
+    ``executor`` runs the episodes (default: ``LocalExecutor(workers)``).
+    """
     if episodes_per_object < 0:
         raise AffordlakeError(f"--episodes-per-object must be >= 0, not {episodes_per_object}")
     if workers < 1:
         raise AffordlakeError(f"--workers must be >= 1, not {workers}")
+    executor = executor or LocalExecutor(workers)
     specs = select(load_catalog(ycb_dir), objects)
     params = replace(params or SimParams(), renderer=renderer, video=video)
     if video:
         check_renderer(renderer)
     elif renderer not in RENDERERS:
         raise AffordlakeError(f"unknown renderer {renderer!r} (choose tiny or egl)")
-    lake = Lake(Path(lake_root))
+    lake = Lake(Path(lake_root).absolute())
     remove_leftovers(lake, [s.object_id for s in specs])
 
     result = BatchResult()
@@ -194,51 +275,35 @@ def simulate(
                 todo.append(task)
     if not todo:
         return result
-    needed = [s for s in specs if any(t.object_id == s.object_id for t in todo)]
-    models = _prepare_models(needed, lake.cache_dir)
-
-    if workers == 1 or len(todo) == 1:
-        worker = _Worker(lake.root, needed, models, params)
-        try:
-            with _progress(progress, len(todo), len(result.skipped)) as bar:
-                for task in todo:
-                    _record(result, worker.run(task), bar)
-        finally:
-            import pybullet as p
-
-            p.disconnect(worker.client)
-    else:
-        # fork: no re-import of the caller's __main__; the parent holds no
-        # PyBullet client, and the workers exist before the progress thread.
-        ctx = multiprocessing.get_context("fork")
-        with cf.ProcessPoolExecutor(
-            max_workers=min(workers, len(todo)),
-            mp_context=ctx,
-            initializer=_init_worker,
-            initargs=(lake.root, needed, models, params),
-        ) as pool:
-            futures = [pool.submit(_run_in_worker, t) for t in todo]
-            try:
-                with _progress(progress, len(todo), len(result.skipped)) as bar:
-                    for fut in cf.as_completed(futures):
-                        _record(result, fut.result(), bar)
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
+    needed = tuple(s for s in specs if any(t.object_id == s.object_id for t in todo))
+    job = Job(lake.root, needed, _prepare_models(list(needed), lake.cache_dir), params)
+    outcomes = executor.run(job, todo)
+    try:
+        with _progress(progress, len(todo), len(result.skipped)) as bar:
+            for outcome in outcomes:
+                write_files(lake, outcome.files)
+                _record(result, outcome, bar)
+    finally:
+        outcomes.close()  # stops the executor's workers when the driver is interrupted
     order = {t.episode_id: i for i, t in enumerate(todo)}
     result.finished.sort(key=order.__getitem__)
     result.failed.sort(key=lambda f: order[f[0]])
     return result
 
 
-def _record(result: BatchResult, outcome: tuple[str, str, str], bar) -> None:
-    eid, status, reason = outcome
-    if status == "finished":
-        result.finished.append(eid)
+def write_files(lake: Lake, files: Sequence[tuple[str, bytes]]) -> None:
+    """Write an episode's files handed back by a worker, each atomically, in the given order."""
+    for rel, data in files:
+        with atomic_open(lake.root / rel, "wb") as f:
+            f.write(data)
+
+
+def _record(result: BatchResult, outcome: Outcome, bar) -> None:
+    if outcome.status == "finished":
+        result.finished.append(outcome.episode_id)
     else:
-        result.failed.append((eid, reason))
-        bar.log(f"episode {eid} failed: {reason}")
+        result.failed.append((outcome.episode_id, outcome.reason))
+        bar.log(f"episode {outcome.episode_id} failed: {outcome.reason}")
     bar.advance()
 
 
