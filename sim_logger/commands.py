@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from affordlake.sim_logger.options import EXECUTORS, RENDERERS
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add this part's subcommands."""
@@ -22,7 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--episodes-per-object", type=int, default=2, metavar="N")
     p.add_argument("--seed", type=int, default=0, metavar="S")
-    p.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes")
+    p.add_argument(
+        "--workers", type=int, default=None, metavar="K", help="worker processes (--executor local)"
+    )
     p.add_argument(
         "--video",
         action=argparse.BooleanOptionalAction,
@@ -34,12 +38,66 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--renderer",
-        choices=("tiny", "egl"),
+        choices=RENDERERS,
         default="tiny",
         help="TinyRenderer (CPU) or PyBullet's eglRenderer plugin (GPU EGL, or Mesa llvmpipe)",
     )
+    p.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local: this machine's processes; ray: tasks on a Ray cluster (the ray extra)",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="auto|HOST:PORT",
+        help="the Ray cluster to join (default: start a local Ray on this machine)",
+    )
+    p.add_argument(
+        "--direct",
+        action="store_true",
+        help="Ray workers write into the lake themselves (the lake must be on a filesystem"
+        " every node shares); default: they send the files back and this process writes them",
+    )
+    p.add_argument(
+        "--max-in-flight",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Ray tasks submitted at once (default: 2 per cluster CPU)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+
+
+def make_executor(args: argparse.Namespace):
+    """The executor the options ask for, or a one-line error for options that do not fit."""
+    from affordlake.errors import AffordlakeError
+
+    if args.executor != "ray":
+        given = [
+            flag
+            for flag, value in (
+                ("--ray-address", args.ray_address),
+                ("--direct", args.direct),
+                ("--max-in-flight", args.max_in_flight),
+            )
+            if value
+        ]
+        if given:
+            raise AffordlakeError(f"{', '.join(given)}: only with --executor ray")
+        return None
+    if args.workers is not None:
+        raise AffordlakeError(
+            "--workers is for --executor local: a Ray cluster runs one episode per CPU"
+        )
+    from affordlake.sim_logger.ray_executor import RayExecutor, import_ray
+
+    import_ray()  # before any work: a missing extra is one line, at once
+    return RayExecutor(
+        address=args.ray_address, direct=args.direct, max_in_flight=args.max_in_flight
+    )
 
 
 def parse_objects(text: str) -> list[str] | None:
@@ -52,16 +110,18 @@ def run(args: argparse.Namespace) -> int:
     from affordlake.lake import Lake
     from affordlake.sim_logger.batch import simulate
 
+    executor = make_executor(args)
     result = simulate(
         args.lake,
         objects=parse_objects(args.objects),
         episodes_per_object=args.episodes_per_object,
         seed=args.seed,
-        workers=args.workers,
+        workers=args.workers or 1,
         video=args.video,
         ycb_dir=args.ycb_dir,
         renderer=args.renderer,
         progress=not args.no_progress,
+        executor=executor,
     )
     lake = Lake(args.lake)
     print(

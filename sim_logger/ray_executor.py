@@ -1,0 +1,239 @@
+"""Episodes as Ray tasks: a cluster simulates, this process (the driver) writes the lake.
+
+Each task runs one episode in a Ray worker process that keeps its PyBullet
+client between tasks. By default the worker writes the episode's files in a
+scratch folder of its own node and returns their bytes; the driver writes
+them into the lake atomically, so no filesystem needs to be shared. With
+``direct=True`` the workers write into the lake themselves (the lake's path
+must then be the same shared folder on every node).
+
+A worker process that dies mid-episode is retried by Ray (``TASK_RETRIES``);
+episode files have deterministic names and are written by rename, so a retry
+can never leave an episode twice. An episode that kills its worker on every
+try, or that gives no result within ``task_timeout_s``, comes back as a
+failed outcome. At most ``max_in_flight`` tasks are submitted at once, so the
+driver's memory does not grow with the batch.
+"""
+
+from __future__ import annotations
+
+import atexit
+import shutil
+import socket
+import tempfile
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from affordlake.errors import AffordlakeError
+from affordlake.sim_logger.batch import Job, Outcome, Task, _Worker
+
+TASK_RETRIES = 3  # Ray's default for tasks, said here: a worker killed 4 times fails the episode
+CONNECT_TIMEOUT_S = 60.0
+PROBE_TIMEOUT_S = 5.0
+WAIT_POLL_S = 1.0  # how often the driver looks for overdue tasks while none finishes
+IN_FLIGHT_PER_CPU = 2  # one running, one queued per CPU: no CPU waits for the driver
+INSTALL_HINT = "pip install 'affordlake[ray]'"
+
+
+def import_ray():
+    """The ``ray`` module, or a one-line error saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise AffordlakeError(
+            f"--executor ray needs Ray, which is not installed ({INSTALL_HINT})"
+        ) from None
+    return ray
+
+
+def probe_address(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
+    """Fail in one line, in seconds, when nothing listens at HOST:PORT (ray.init would wait minutes)."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise AffordlakeError(f"--ray-address {address!r}: expected auto or HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise AffordlakeError(
+            f"--ray-address {address}: no Ray cluster reachable there ({reason}); start one with"
+            " `ray start --head` and pass the address it prints"
+        ) from None
+
+
+def connect(address: str | None, timeout: float = CONNECT_TIMEOUT_S) -> bool:
+    """Join the cluster at ``address`` (None: start a local one); True if this call joined.
+
+    A Ray session this process already has (a caller's ``ray.init``) is used
+    as it is and left open.
+    """
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    options = dict(
+        include_dashboard=False, log_to_driver=False, logging_level="ERROR", configure_logging=True
+    )
+    where = f"--ray-address {address}" if address else "a local Ray"
+    if address is None:
+        # In this thread: the local Ray's processes die with the thread that started them.
+        try:
+            ray.init(**options)
+        except Exception as exc:
+            raise AffordlakeError(f"{where}: {_one_line(exc)}") from None
+        return True
+    if address != "auto":
+        probe_address(address.removeprefix("ray://"))
+    box: dict[str, BaseException | bool] = {}
+
+    def init() -> None:
+        try:
+            ray.init(address=address, **options)
+            box["ok"] = True
+        except BaseException as exc:  # handed to the caller's thread
+            box["error"] = exc
+
+    # In a thread: a cluster that accepts the connection but never answers
+    # would keep ray.init waiting with no timeout of its own.
+    thread = threading.Thread(target=init, name="ray-connect", daemon=True)
+    thread.start()
+    thread.join(timeout)
+    if thread.is_alive():
+        raise AffordlakeError(f"{where}: Ray did not connect within {timeout:.0f} s")
+    error = box.get("error")
+    if error is not None:
+        raise AffordlakeError(f"{where}: {_one_line(error)}")
+    return True
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:300] or type(exc).__name__
+
+
+# --- worker side -------------------------------------------------------------
+
+_WORKERS: dict[str, _Worker] = {}  # batch token -> this process's worker for it
+
+
+def _worker_for(token: str, job_box: list) -> _Worker:
+    worker = _WORKERS.get(token)
+    if worker is None:
+        import ray
+
+        job: Job = ray.get(job_box[0])  # fetched once per worker process, not per task
+        for old in _WORKERS.values():
+            old.close()
+        _WORKERS.clear()
+        if job_box[1]:
+            root = job.lake_root
+        else:
+            root = Path(tempfile.mkdtemp(prefix="affordlake-ray-"))
+            atexit.register(shutil.rmtree, root, ignore_errors=True)
+        worker = _WORKERS[token] = _Worker(root, job.specs, job.models, job.params)
+    return worker
+
+
+def run_episode_task(token: str, job_box: list, task: Task) -> Outcome:
+    """One episode in a Ray worker. ``job_box``: [ObjectRef of the Job, direct]."""
+    worker = _worker_for(token, job_box)
+    outcome = worker.run(task)
+    if job_box[1] or outcome.status != "finished":
+        return outcome
+    lake = worker.lake  # the scratch folder: hand the files back, leave nothing
+    paths = []
+    if worker.params.video:
+        paths.append(lake.episode_video(task.object_id, task.episode_id))
+    paths.append(lake.episode_mcap(task.object_id, task.episode_id))  # last: marks it done
+    try:
+        files = tuple((lake.relative(p), p.read_bytes()) for p in paths)
+    finally:
+        for p in paths:
+            p.unlink(missing_ok=True)
+    return Outcome(outcome.episode_id, outcome.status, outcome.reason, files)
+
+
+# --- driver side -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RayExecutor:
+    """Run a batch's episodes as Ray tasks (see the module doc).
+
+    ``address``: None starts a local Ray, ``auto`` joins the cluster this
+    machine is part of, ``HOST:PORT`` the one whose head is there.
+    ``max_in_flight``: tasks submitted at once (default: 2 per cluster CPU).
+    ``episode_task`` is the function each task runs (a test may wrap it).
+    """
+
+    address: str | None = None
+    direct: bool = False
+    max_in_flight: int | None = None
+    task_timeout_s: float = 600.0
+    connect_timeout_s: float = CONNECT_TIMEOUT_S
+    episode_task: Callable[[str, list, Task], Outcome] = run_episode_task
+
+    def __post_init__(self) -> None:
+        if self.max_in_flight is not None and self.max_in_flight < 1:
+            raise AffordlakeError(f"--max-in-flight must be >= 1, not {self.max_in_flight}")
+
+    def run(self, job: Job, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        ray = import_ray()
+        joined = connect(self.address, self.connect_timeout_s)
+        try:
+            yield from self._run(ray, job, tasks)
+        finally:
+            if joined:
+                ray.shutdown()
+
+    def _run(self, ray, job: Job, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        limit = self.max_in_flight or max(
+            1, IN_FLIGHT_PER_CPU * int(ray.cluster_resources().get("CPU", 1))
+        )
+        remote = ray.remote(self.episode_task).options(
+            num_cpus=1, max_retries=TASK_RETRIES, retry_exceptions=False
+        )
+        token = uuid.uuid4().hex
+        job_box = [ray.put(job), self.direct]  # a ref inside a list: not fetched per task
+        pending: dict = {}  # ObjectRef -> (task, submitted at)
+        queue = iter(tasks)
+        more = True
+        try:
+            while more or pending:
+                while more and len(pending) < limit:
+                    task = next(queue, None)
+                    if task is None:
+                        more = False
+                        break
+                    pending[remote.remote(token, job_box, task)] = (task, time.monotonic())
+                if not pending:
+                    break
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_POLL_S)
+                for ref in ready:
+                    task, _ = pending.pop(ref)
+                    yield self._outcome(ray, ref, task)
+                yield from self._overdue(ray, pending)
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+
+    def _outcome(self, ray, ref, task: Task) -> Outcome:
+        try:
+            return ray.get(ref)
+        except ray.exceptions.WorkerCrashedError:
+            reason = f"its worker process died on every try (1 + {TASK_RETRIES} retries)"
+            return Outcome(task.episode_id, "failed", reason)
+        except ray.exceptions.RayError as exc:
+            first = (str(exc).strip().splitlines() or [""])[0][:300]
+            return Outcome(task.episode_id, "failed", f"{type(exc).__name__}: {first}")
+
+    def _overdue(self, ray, pending: dict) -> Iterator[Outcome]:
+        now = time.monotonic()
+        for ref, (task, since) in list(pending.items()):
+            if now - since > self.task_timeout_s:
+                del pending[ref]
+                ray.cancel(ref, force=True)
+                reason = f"no result within {self.task_timeout_s:.0f} s (task cancelled)"
+                yield Outcome(task.episode_id, "failed", reason)
