@@ -92,9 +92,13 @@ def make_executor(args: argparse.Namespace):
         raise AffordlakeError(
             "--workers is for --executor local: a Ray cluster runs one episode per CPU"
         )
-    from affordlake.sim_logger.ray_executor import RayExecutor, import_ray
+    from affordlake.sim_logger.ray_connect import import_ray, probe_address
 
-    import_ray()  # before any work: a missing extra is one line, at once
+    import_ray()  # before any work: a missing extra or a dead address is one line, at once
+    if args.ray_address and args.ray_address != "auto":
+        probe_address(args.ray_address.removeprefix("ray://"))
+    from affordlake.sim_logger.ray_executor import RayExecutor
+
     return RayExecutor(
         address=args.ray_address, direct=args.direct, max_in_flight=args.max_in_flight
     )

@@ -155,3 +155,58 @@ def test_commands_module_imports_nothing_heavy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_cli_unreachable_ray_address_is_one_line(tmp_path):
+    pytest.importorskip("ray", reason="Ray is not installed (pip install 'affordlake[ray]')")
+    address = f"127.0.0.1:{_free_port()}"  # nothing listens there
+    start = time.monotonic()
+    out = _cli(
+        "simulate", "--lake", str(tmp_path / "lake"), "--objects", "055_baseball",
+        "--no-video", "--executor", "ray", "--ray-address", address,
+    )  # fmt: skip
+    assert time.monotonic() - start < 60
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and address in lines[0] and "no Ray cluster reachable" in lines[0]
+    assert not (tmp_path / "lake" / "episodes").exists()
+
+
+def test_cli_ray_not_installed_is_one_line(tmp_path):
+    # an interpreter in which `import ray` fails, as where the extra is missing
+    code = (
+        "import sys; sys.modules['ray'] = None; from affordlake.cli import main; "
+        "sys.exit(main(sys.argv[1:]))"
+    )
+    args = ["simulate", "--lake", str(tmp_path / "lake"), "--no-video", "--executor", "ray"]
+    out = subprocess.run(
+        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install 'affordlake[ray]'" in lines[0]
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [
+        (["--direct"], "--direct"),
+        (["--ray-address", "auto"], "--ray-address"),
+        (["--executor", "ray", "--workers", "2"], "--workers"),
+        (["--executor", "dask"], "--executor"),
+    ],
+)
+def test_cli_executor_options_that_do_not_fit_are_one_line(tmp_path, flags, named):
+    out = _cli("simulate", "--lake", str(tmp_path / "lake"), "--no-video", *flags)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert named in lines[-1]
+    assert not (tmp_path / "lake").exists()

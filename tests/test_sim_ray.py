@@ -209,7 +209,7 @@ def _hangs_on_index_0(token: str, job_box: list, task):
 @pytest.fixture
 def by_value():
     """Ship this module's task wrappers to Ray's workers by value (they cannot import tests/)."""
-    import cloudpickle
+    from ray import cloudpickle  # the copy Ray pickles tasks with
 
     module = sys.modules[__name__]
     cloudpickle.register_pickle_by_value(module)
