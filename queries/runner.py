@@ -36,8 +36,12 @@ def run_sql(
     """Any SQL on the lake's views (the ``affordlake sql`` command), as an Arrow table."""
     con = con or connect(lake)
     try:
-        relation = con.sql(sql, params=params or None)
-        if relation is None:
+        if params:
+            # execute, not con.sql: a relation built with parameters is materialised,
+            # then converted again (training_set at 60,000 responses: 2.7 s vs 0.4 s)
+            return con.execute(sql, params).to_arrow_table()
+        relation = con.sql(sql)
+        if relation is None:  # a statement with no result (CREATE, SET, ...)
             return pa.table({})
         return relation.to_arrow_table()
     except duckdb.Error as exc:
