@@ -142,7 +142,7 @@ def episode_batch(ids: np.ndarray, rng: np.random.Generator, sim_json: str, at: 
         "mcap_path": np.char.add(np.char.add(np.char.add("episodes/", objects), "/"), ids),
         "video_path": np.char.add(np.char.add(np.char.add("videos/", objects), "/"), ids),
         "mcap_sha256": _hex_strings(rng, n, 64),
-        "mcap_bytes": rng.normal(1.1e6, 1e5, n).astype(np.int64),
+        "mcap_bytes": rng.normal(1.0e5, 1e4, n).astype(np.int64),  # MCAPs with video
         "sim_params": pa.array([sim_json] * n),
         "created_at": pa.array([EPOCH + timedelta(seconds=at)] * n, pa.timestamp("us", tz="UTC")),
         "software_version": pa.array([__version__] * n),

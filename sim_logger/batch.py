@@ -304,7 +304,7 @@ def _record(result: BatchResult, outcome: Outcome, bar) -> None:
     else:
         result.failed.append((outcome.episode_id, outcome.reason))
         bar.log(f"episode {outcome.episode_id} failed: {outcome.reason}")
-    bar.advance()
+    bar.advance(failed=outcome.status != "finished")
 
 
 class _Bar:
@@ -316,6 +316,7 @@ class _Bar:
         self._task = None
         self._start = time.monotonic()
         self._done = 0
+        self._failed = 0
 
     def __enter__(self) -> _Bar:
         if self.enabled:
@@ -342,11 +343,13 @@ class _Bar:
                 self._progress.console.print(f"resuming: {self.skipped} episodes already done")
         return self
 
-    def advance(self) -> None:
+    def advance(self, failed: bool = False) -> None:
         self._done += 1
+        self._failed += failed
         if self._progress is not None:
             rate = self._done / max(time.monotonic() - self._start, 1e-9)
-            self._progress.update(self._task, advance=1, rate=f"{rate:.2f} episodes/s")
+            text = f"{rate:.2f} episodes/s" + (f", {self._failed} failed" if self._failed else "")
+            self._progress.update(self._task, advance=1, rate=text)
 
     def log(self, text: str) -> None:
         if self._progress is not None:

@@ -242,3 +242,23 @@ def test_episode_past_the_timeout_is_cancelled_and_failed(tmp_path, ray_cluster,
         (f"{PHYSICS_OBJECT}-s0-0000", "no result within 15 s (task cancelled)")
     ]
     assert time.monotonic() - start < 60  # not the 120 s the hanging task sleeps
+
+
+def test_failed_episodes_and_progress_bar_fed_by_ray_tasks(tmp_path, ray_cluster, capsys):
+    from affordlake.sim_logger.actions import ActionSpace
+    from affordlake.sim_logger.episode import SimParams
+
+    # a start cube reaching behind the robot's base: some starts are unreachable (IK failure)
+    wide = SimParams(action_space=ActionSpace(start_size=(1.4, 0.2, 0.2)))
+    result = simulate(
+        tmp_path / "lake", objects=["004_sugar_box"], episodes_per_object=6, video=False,
+        progress=True, params=wide, executor=RayExecutor(),
+    )  # fmt: skip
+    assert result.failed and result.finished
+    assert len(result.failed) + len(result.finished) == 6
+    assert all(reason.startswith("IK failure") for _, reason in result.failed)
+    out = capsys.readouterr().out
+    assert "6/6" in out and "episodes/s" in out
+    assert f"{len(result.failed)} failed" in out
+    for eid, _ in result.failed:
+        assert f"episode {eid} failed: IK failure" in out
