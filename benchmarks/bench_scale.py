@@ -40,13 +40,14 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+from bench_queries import LABEL_COUNTS, LABELS, WEIGHTS, best  # the same label draws
 
 from affordlake import __version__
 from affordlake.lake import Lake
 from affordlake.queries.connection import connect
 from affordlake.queries.runner import run_query, run_sql
 from affordlake.schemas.tables import TABLES
-from affordlake.schemas.vocabulary import DEFAULT_LABELS, default_labels_table
+from affordlake.schemas.vocabulary import default_labels_table
 from affordlake.sim_logger.actions import ActionSpace
 from affordlake.sim_logger.episode import SimParams
 from affordlake.tables import commit, table_files
@@ -56,10 +57,6 @@ DEFAULT_CACHE = Path(
 )
 SEEDS = 10
 EPOCH = datetime(2026, 1, 1, tzinfo=UTC)
-LABELS = [label for label, _ in DEFAULT_LABELS]
-# how often each label is ticked and how many a response ticks (as bench_queries.py)
-WEIGHTS = np.array([8, 3, 20, 6, 12, 15, 5, 6, 4, 4, 2], dtype=float)
-LABEL_COUNTS = ([0, 1, 2, 3, 4, 5], [0.05, 0.30, 0.30, 0.20, 0.10, 0.05])
 QUERIES = ("cp_matrix", "cooccurrence", "hierarchy", "training_set")
 
 
@@ -241,15 +238,6 @@ def build_lake(root: Path, n_episodes: int, n_responses: int, batch: int) -> dic
     return stats
 
 
-def best(fn, runs: int) -> float:
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
 def rchar() -> int:
     """Bytes this process has read through read/pread calls so far."""
     with open("/proc/self/io") as f:
@@ -356,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         checks.append(
             (
                 f"point lookup   {seconds * 1000:7.1f} ms (episode {target}; read"
-                f" {read / 1e6:.2f} MB of the table's {table_bytes / 1e6:.0f} MB;"
+                f" {read / 1e6:.2f} MB of the table's {table_bytes / 1e6:.1f} MB;"
                 f" {with_connect * 1000:.0f} ms incl. connect; target < 50 ms)",
                 seconds < 0.05,
             )
