@@ -10,9 +10,10 @@ must then be the same shared folder on every node).
 A worker process that dies mid-episode is retried by Ray (``TASK_RETRIES``);
 episode files have deterministic names and are written by rename, so a retry
 can never leave an episode twice. An episode that kills its worker on every
-try, or that gives no result within ``task_timeout_s``, comes back as a
-failed outcome. At most ``max_in_flight`` tasks are submitted at once, so the
-driver's memory does not grow with the batch.
+try, or that gives no result for ``task_timeout_s`` while no other task
+finishes either, comes back as a failed outcome. At most ``max_in_flight``
+tasks are submitted at once, so the driver's memory does not grow with the
+batch.
 """
 
 from __future__ import annotations
@@ -122,6 +123,7 @@ class RayExecutor:
         pending: dict = {}  # ObjectRef -> (task, submitted at)
         queue = iter(tasks)
         more = True
+        last_done = time.monotonic()
         try:
             while more or pending:
                 while more and len(pending) < limit:
@@ -135,8 +137,9 @@ class RayExecutor:
                 ready, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_POLL_S)
                 for ref in ready:
                     task, _ = pending.pop(ref)
+                    last_done = time.monotonic()
                     yield self._outcome(ray, ref, task)
-                yield from self._overdue(ray, pending)
+                yield from self._overdue(ray, pending, last_done)
         finally:
             for ref in pending:
                 ray.cancel(ref, force=True)
@@ -151,10 +154,15 @@ class RayExecutor:
             first = (str(exc).strip().splitlines() or [""])[0][:300]
             return Outcome(task.episode_id, "failed", f"{type(exc).__name__}: {first}")
 
-    def _overdue(self, ray, pending: dict) -> Iterator[Outcome]:
+    def _overdue(self, ray, pending: dict, last_done: float) -> Iterator[Outcome]:
+        """Cancel tasks in flight for ``task_timeout_s`` with no other task finishing meanwhile.
+
+        Counted from the later of its submission and the last finished task, so
+        a task waiting for a CPU behind others is never taken for a hung one.
+        """
         now = time.monotonic()
         for ref, (task, since) in list(pending.items()):
-            if now - since > self.task_timeout_s:
+            if now - max(since, last_done) > self.task_timeout_s:
                 del pending[ref]
                 ray.cancel(ref, force=True)
                 reason = f"no result within {self.task_timeout_s:.0f} s (task cancelled)"
