@@ -9,7 +9,8 @@ point's peak within 1.2x of the smaller's. Exits 1 when it is missed.
 
 The episodes land in ``CACHE/ray-N`` and, when done, are moved into
 ``CACHE/mcaps`` (bench_scale.py's folder of real MCAPs: the same seed and
-layout) unless already there. 10,000 episodes take ~20 min of 2 idle CPUs.
+layout) unless already there. Time: ~2 episodes/s on 2 CPUs at best here
+(1,008 took 985 s on the shared machine), so 10,000 take well over an hour.
 
     .venv/bin/python benchmarks/bench_ray.py [--points 1000,10000] [--cpus 2] [--cache DIR]
 """
