@@ -4,3 +4,5 @@ from __future__ import annotations
 
 # PyBullet's CPU TinyRenderer, or its eglRenderer plugin (GPU EGL, or Mesa llvmpipe).
 RENDERERS = ("tiny", "egl")
+# local: this machine's process pool; ray: tasks on a Ray cluster (the `ray` extra)
+EXECUTORS = ("local", "ray")
