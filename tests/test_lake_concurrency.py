@@ -22,6 +22,7 @@ from affordlake import catalog, tables
 from affordlake.lake import Lake
 from affordlake.queries.connection import connect
 from affordlake.queries.toy_lake import make_lake
+from affordlake.schemas.tables import TABLES
 from affordlake.schemas.vocabulary import DEFAULT_LABELS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -55,7 +56,7 @@ def _listed_files(lake: Lake) -> set[str]:
     with catalog.cursor() as con:
         return {
             r[0]
-            for t in ("responses", "response_labels")
+            for t in TABLES
             for r in con.execute(
                 f"SELECT data_file FROM ducklake_list_files('{db}', '{t}')"
             ).fetchall()

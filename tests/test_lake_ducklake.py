@@ -169,8 +169,9 @@ def test_plain_duckdb_reads_the_lake_with_the_readme_lines(tmp_path):
         os.makedirs(repo + "/v1.5.5/linux_amd64", exist_ok=True)
         for src in {list(files.values())!r}:
             shutil.copyfile(src, repo + "/v1.5.5/linux_amd64/" + os.path.basename(src))
-        con = duckdb.connect(config={{"autoinstall_known_extensions": False, "enable_progress_bar": False,
+        con = duckdb.connect(config={{"autoinstall_known_extensions": False,
                                       "extension_directory": {str(tmp_path / "ext")!r}}})
+        con.execute("SET enable_progress_bar = false")
         con.execute("INSTALL sqlite FROM '" + repo + "'")
         con.execute("INSTALL ducklake FROM '" + repo + "'")
         result = None
