@@ -45,6 +45,8 @@ PARQUET_OPTIONS = {"parquet_compression": "zstd", "data_inlining_row_limit": INL
 # DuckLake does not retry that, so the store does (the transaction rolled back whole).
 RETRY_ERRORS = ("database is locked", "Transaction conflict")
 RETRY_SECONDS = 30.0
+# DuckLake's own retries of a commit it can rebase (concurrent appends; PostgreSQL).
+DUCKLAKE_RETRIES = 100
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,7 @@ def engine() -> duckdb.DuckDBPyConnection:
             for name in ("sqlite", "ducklake"):
                 load_extension(con, name)
             _loaded.update(("sqlite", "ducklake"))
+            con.execute(f"SET ducklake_max_retry_count = {DUCKLAKE_RETRIES}")
             _engine = con
         return _engine
 
