@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import shutil
 import sys
@@ -202,7 +203,9 @@ def episodes_table(start: int, n: int) -> pa.Table:
     data = data.set_column(0, "episode_id", pa.array(ids))
     where = data.schema.get_field_index("mcap_sha256")
     return data.set_column(
-        where, "mcap_sha256", pa.array([f"{i:064x}" for i in range(start, start + n)])
+        where,
+        "mcap_sha256",
+        pa.array([hashlib.sha256(str(i).encode()).hexdigest() for i in range(start, start + n)]),
     )
 
 
@@ -239,11 +242,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batches", type=int, default=10)
     parser.add_argument("--rows", type=int, default=100_000)
     parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--skip-batches", action="store_true")
     parser.add_argument("--skip-queries", action="store_true")
     args = parser.parse_args(argv)
     base = Path(tempfile.mkdtemp(prefix="bench-lake-"))
     try:
-        ok = bench_batches(base, args.batches, args.rows)
+        ok = True
+        if not args.skip_batches:
+            ok &= bench_batches(base, args.batches, args.rows)
         if not args.skip_queries:
             ok &= bench_queries(base, args.runs)
         bench_lookup(base)

@@ -11,6 +11,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from affordlake.ingest.interchange import REQUIRED
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES
 
@@ -76,20 +77,8 @@ def responses_batch(n: int, start: int = 0, batch: str = "b") -> dict[str, pa.Ta
     }
 
 
-INTERCHANGE = [
-    "response_id",
-    "episode_id",
-    "participant_id",
-    "source",
-    "valid_labels",
-    "canonical_label",
-    "freeform",
-    "robot_familiarity",
-    "sex",
-    "english_first",
-    "submitted_at",
-    "work_time_s",
-]
+# The interchange columns these rows fill (ingest/interchange.py has the full list).
+INTERCHANGE = [*REQUIRED, "response_id", "source", "work_time_s"]
 
 
 def responses_csv(path: Path, episode_ids: list[str], rows: int, prefix: str) -> Path:
@@ -100,10 +89,8 @@ def responses_csv(path: Path, episode_ids: list[str], rows: int, prefix: str) ->
         for i in range(rows):
             w.writerow(
                 [
-                    f"{prefix}{i}",
                     episode_ids[i % len(episode_ids)],
                     f"{prefix}-worker{i // len(episode_ids)}",
-                    "simulated",
                     "touch;push",
                     "push",
                     "pushed it",
@@ -111,6 +98,8 @@ def responses_csv(path: Path, episode_ids: list[str], rows: int, prefix: str) ->
                     "female",
                     "true",
                     "2025-10-09T07:30:20Z",
+                    f"{prefix}{i}",
+                    "simulated",
                     "12.5",
                 ]
             )
