@@ -4,9 +4,10 @@ A lake is a plain folder, laid out like a LeRobot dataset::
 
     LAKE/
       meta/info.json              what the lake holds (versions, counts)
+      meta/catalog.sqlite         the tables' DuckLake catalog (affordlake.catalog)
       episodes/<object_id>/<episode_id>.mcap   one MCAP log per episode
       videos/<object_id>/<episode_id>.mp4      the episode's H.264 video
-      tables/<table>/*.parquet                 the Parquet tables (schemas/)
+      tables/main/<table>/*.parquet            the tables' data files (schemas/)
       survey/answers.sqlite                    web-survey answers (SQLite, WAL)
       cache/                                   derived, safe to delete
 """

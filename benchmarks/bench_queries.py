@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     root = args.keep or Path(tempfile.mkdtemp(prefix="bench-queries-"))
     try:
         start = time.perf_counter()
-        if not (root / "meta" / "tables.json").exists():
+        if not (root / "meta" / "catalog.sqlite").exists():
             build_lake(root, args.responses)
         lake = Lake(root)
         con = connect(lake)
@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = args.runs
         t = {
             "floor: one scan of response_labels": best(lambda: run_sql(lake, FLOOR, con=con), runs),
-            "connect (views over the manifest's files)": best(lambda: connect(lake), runs),
+            "connect (views at one DuckLake snapshot)": best(lambda: connect(lake), runs),
             "plain SQL self-join (co-occurrence)": best(
                 lambda: run_sql(lake, SELF_JOIN, con=con), runs
             ),
