@@ -213,10 +213,13 @@ def test_a_response_already_in_the_lake_is_a_duplicate(lake, eps, tmp_path):
     assert "duplicate response_id 'r0' (already in the lake" in report.messages[0]
 
 
-def test_default_source_and_missing_source(lake, eps, tmp_path):
+def test_default_source_and_missing_source(lake, eps, tmp_path, capsys):
     header = [h for h in HEADER if h != "source"]
-    path = write_csv(tmp_path / "s.csv", [good(eps, 0)], header)
+    path = write_csv(tmp_path / "s.csv", [good(eps, 0), good(eps, 1), good(eps, 2)], header)
     state = tables.lake_state(lake)
+    assert main(["ingest", "responses", "--lake", str(lake.root), str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"affordlake: error: {path}: no source column")
     with pytest.raises(AffordlakeError) as err:  # once, at the file: not once per row
         ingest_responses(lake.root, path)
     message = str(err.value)
@@ -224,7 +227,7 @@ def test_default_source_and_missing_source(lake, eps, tmp_path):
     assert "add a source column" in message and "pass --source" in message
     assert tables.lake_state(lake) == state  # nothing written
     report = ingest_responses(lake.root, path, source="simulated")
-    assert report.accepted == 1
+    assert report.accepted == 3
     pid = tables.read_table(lake, "responses")["participant_id"][0].as_py()
     assert pid.startswith("s_")  # simulated ids: public key, the same in every lake
 
