@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "affordlake.ingest.commands",  # ingest, labels
     "affordlake.survey.commands",  # survey
     "affordlake.queries.commands",  # query, plot, sql
+    "affordlake.models.commands",  # train, predict, select-action, report
     "affordlake.demo",  # demo
 )
 

@@ -1,0 +1,172 @@
+"""CLI subcommands of models/: ``train``, ``predict``, ``select-action``, ``report``.
+
+Registered by affordlake.cli; scikit-learn, skops and matplotlib load inside
+the handlers, so ``affordlake --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from affordlake.cli_args import add_format, add_lake
+
+PREDICT_FORMATS = ("table", "json")
+
+
+def _model_dir(text: str) -> Path:
+    path = Path(text)
+    if not (path / "model.json").is_file():
+        raise argparse.ArgumentTypeError(f"{path}: not a model folder (no model.json)")
+    return path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="cross-validate and fit the labeling functions (Fig. 9, Table III)",
+        description="Train per-label SVMs and canonical-label classifiers from the lake's"
+        " training_set query; write skops models, model.json, metrics.json and a model card.",
+    )
+    add_lake(p)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="model folder to write")
+    p.add_argument("--labels", type=int, default=7, metavar="K", help="K most common labels (7)")
+    p.add_argument("--seed", type=int, default=0, metavar="N")
+    p.add_argument(
+        "--permutations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="label permutations per p-value (default 99; 999 reaches p = 0.001)",
+    )
+    p.set_defaults(func=_train)
+
+    p = subparsers.add_parser(
+        "predict",
+        help="P(label | action, effect) for every modelled label, and l_best",
+        description="Calibrated label probabilities of one action and effect (Eqs. 3-4).",
+    )
+    p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
+    add_lake(p, required=False)
+    p.add_argument("--episode", metavar="ID", help="an episode of --lake")
+    p.add_argument("--action", metavar="x0,y0,z0,xf,yf,zf", help="metres, object-centred")
+    p.add_argument("--effect", metavar="dx,dy,dz,qx,qy,qz,qw", help="metres, unit quaternion")
+    p.add_argument(
+        "--features",
+        choices=("actions", "effects", "combined"),
+        default="combined",
+        help="which feature set's models (default combined: P(l | a, e))",
+    )
+    add_format(p, PREDICT_FORMATS)
+    p.set_defaults(func=_predict)
+
+    p = subparsers.add_parser(
+        "select-action",
+        help="choose actions likely to get a label (inverting the labeling function)",
+        description="Learn a forward model action -> effect from the lake's episodes, search"
+        " the action box (cross-entropy method) for actions maximising P(label | a, e(a)),"
+        " and with --verify simulate them in PyBullet.",
+    )
+    p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
+    add_lake(p)
+    p.add_argument("--object", required=True, metavar="ID")
+    p.add_argument("--label", required=True, metavar="L")
+    p.add_argument("--n", type=int, default=5, help="actions to print (and verify)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--verify", action="store_true", help="simulate the chosen actions")
+    p.add_argument(
+        "--trials", type=int, default=None, help="simulated episodes per action (default 4)"
+    )
+    add_format(p, PREDICT_FORMATS)
+    p.set_defaults(func=_select)
+
+    p = subparsers.add_parser(
+        "report",
+        help="results report (HTML + Markdown): dataset, Figs. 5-9, Tables II-III",
+        description="One self-contained HTML page (figures inline) and a Markdown file.",
+    )
+    add_lake(p)
+    p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.set_defaults(func=_report)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from affordlake.models.train import N_PERMUTATIONS, TrainParams, train
+
+    params = TrainParams(
+        labels=args.labels,
+        seed=args.seed,
+        n_permutations=N_PERMUTATIONS if args.permutations is None else args.permutations,
+    )
+    result = train(args.lake, args.out, params)
+    m = result.metrics["valid_labels"]
+    print(
+        f"trained {len(result.info['labels'])} labels on {result.info['lake']['training_rows']}"
+        f" responses -> {result.out}"
+    )
+    for name, entry in m.items():
+        paper = result.metrics["paper_protocol"]["valid_labels"][name]["macro_auroc"]
+        print(f"  {name:8s} macro AUROC {entry['macro_auroc']:.3f} (ungrouped {paper:.3f})")
+    return 0
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from affordlake.errors import AffordlakeError
+    from affordlake.models.features import ACTION_FEATURES, EFFECT_FEATURES, parse_vector
+    from affordlake.models.predict import check_vocabulary, episode_features, load_model
+
+    model = load_model(args.model)
+    if args.episode:
+        if args.action or args.effect:
+            raise AffordlakeError("give --episode (with --lake) or --action and --effect, not both")
+        if not args.lake:
+            raise AffordlakeError("--episode needs --lake DIR")
+        check_vocabulary(model, args.lake)
+        action, effect, _ = episode_features(args.lake, args.episode)
+    elif args.action and args.effect:
+        action = parse_vector(args.action, ACTION_FEATURES, "--action")
+        effect = parse_vector(args.effect, EFFECT_FEATURES, "--effect")
+    else:
+        raise AffordlakeError("give --episode ID --lake DIR, or both --action and --effect")
+    probs = {k: float(v[0]) for k, v in model.probabilities(action, effect, args.features).items()}
+    best = max(model.labels, key=lambda label: (probs[label], -model.labels.index(label)))
+    if args.format == "json":
+        out = {"probabilities": probs, "best": best, "feature_set": args.features}
+        if args.episode:
+            out["episode_id"] = args.episode
+        print(json.dumps(out, indent=1))
+        return 0
+    for label in sorted(probs, key=lambda k: -probs[k]):
+        print(f"{label:10s} {probs[label]:.3f}{'   <- l_best' if label == best else ''}")
+    return 0
+
+
+def _select(args: argparse.Namespace) -> int:
+    from affordlake.models.select import format_selection, select_action
+
+    result = select_action(
+        args.model,
+        args.lake,
+        args.object,
+        args.label,
+        n=args.n,
+        seed=args.seed,
+        verify=args.verify,
+        trials=args.trials,
+    )
+    if args.format == "json":
+        print(json.dumps(result, indent=1))
+    else:
+        print(format_selection(result))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from affordlake.models.report import write_report
+
+    html, md = write_report(args.lake, args.model, args.out)
+    print(f"report: {html}")
+    print(f"markdown: {md}")
+    return 0

@@ -1,0 +1,105 @@
+"""The paper's estimators, with every parameter explicit.
+
+Valid labels (Fig. 9): one binary C-SVM per label, RBF kernel, gamma = 2,
+C = 1, on the features' own units (metres, quaternion components): gamma = 2
+is a length scale of about 0.5 in those units, so the features are not
+scaled. Above ``NYSTROEM_ABOVE`` training rows the exact SVC (O(n^2)-O(n^3)
+to fit) is replaced by the same kernel approximated with ``Nystroem`` and a
+linear SVM (``benchmarks/bench_train.py`` measures the trade).
+
+Canonical labels (Table III): multiclass RBF SVM, 1-nearest neighbour and a
+random forest of 10 trees of depth 5, against the most-common baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from sklearn.base import ClassifierMixin
+from sklearn.calibration import CalibratedClassifierCV
+from sklearn.dummy import DummyClassifier
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.kernel_approximation import Nystroem
+from sklearn.model_selection import GridSearchCV, StratifiedKFold
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC, LinearSVC
+
+# Exact SVC fits in about a second at 5,000 rows (13 features, 2 cores); the
+# approximation is used from there on (see docs/models.md).
+NYSTROEM_ABOVE = 5_000
+CANONICAL_MODELS = ("svm", "nearest_neighbor", "random_forest", "most_common")
+# The documented option: standardised inputs with gamma chosen by inner CV.
+GAMMA_GRID = (0.03, 0.1, 0.3, 1.0)
+
+
+@dataclass(frozen=True)
+class SVMParams:
+    """The per-label SVM's parameters (the paper's: gamma = 2, C = 1)."""
+
+    gamma: float = 2.0
+    C: float = 1.0
+    nystroem_above: int = NYSTROEM_ABOVE
+    nystroem_components: int = 300
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def label_svm(params: SVMParams, n_rows: int, random_state: int) -> ClassifierMixin:
+    """The per-label classifier for a training set of ``n_rows`` rows (exact or Nystroem)."""
+    if n_rows > params.nystroem_above:
+        return approximate_svm(params, random_state)
+    return exact_svm(params)
+
+
+def exact_svm(params: SVMParams) -> SVC:
+    return SVC(kernel="rbf", gamma=params.gamma, C=params.C)
+
+
+def approximate_svm(params: SVMParams, random_state: int) -> Pipeline:
+    """The same RBF kernel through a Nystroem feature map, then a linear SVM."""
+    return make_pipeline(
+        Nystroem(
+            kernel="rbf",
+            gamma=params.gamma,
+            n_components=params.nystroem_components,
+            random_state=random_state,
+        ),
+        LinearSVC(C=params.C, random_state=random_state),
+    )
+
+
+def standardized_svm(params: SVMParams, random_state: int) -> GridSearchCV:
+    """Option: StandardScaler + SVC, gamma picked on the training folds only (inner CV)."""
+    pipe = Pipeline([("scale", StandardScaler()), ("svc", SVC(kernel="rbf", C=params.C))])
+    return GridSearchCV(
+        pipe,
+        {"svc__gamma": list(GAMMA_GRID)},
+        scoring="roc_auc",
+        cv=StratifiedKFold(3, shuffle=True, random_state=random_state),
+    )
+
+
+def calibrated(estimator: ClassifierMixin, cv) -> CalibratedClassifierCV:
+    """Probabilities from decision values: sigmoid fitted on out-of-fold scores.
+
+    ``ensemble=False`` keeps one model fitted on all rows; ``cv`` is a list of
+    (train, test) splits grouped by episode, so no episode's answers calibrate
+    a model that saw them.
+    """
+    return CalibratedClassifierCV(estimator, method="sigmoid", cv=cv, ensemble=False)
+
+
+def canonical_model(name: str, params: SVMParams, random_state: int) -> ClassifierMixin:
+    """One of Table III's predictors."""
+    if name == "svm":
+        return SVC(kernel="rbf", gamma=params.gamma, C=params.C)
+    if name == "nearest_neighbor":
+        return KNeighborsClassifier(n_neighbors=1)
+    if name == "random_forest":
+        return RandomForestClassifier(n_estimators=10, max_depth=5, random_state=random_state)
+    if name == "most_common":
+        return DummyClassifier(strategy="most_frequent")
+    raise ValueError(f"unknown canonical model {name!r}")

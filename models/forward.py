@@ -1,0 +1,124 @@
+"""Forward models: the effect an action will have on an object, learned from the lake's episodes.
+
+Episodes need no labels, so every simulated episode teaches the forward model.
+Inputs: the object (one-hot) and the action (6, metres); output: the effect
+(7). An effect is not a function of the action alone (the object's yaw is
+random, contact is chaotic), so each model gives *samples* of the effect,
+not only a mean: the k nearest episodes' own effects (kNN) or each tree's
+prediction (random forest, leaves of single episodes). Action selection
+averages P(label | a, e) over those samples, which is the label's expected
+probability under the effect's spread, where one mean effect (half a tip)
+would be an effect that never happens.
+
+Which model: ``choose_forward`` fits each candidate on 80% of the episodes
+and keeps the one with the lowest held-out error, measured in the same raw
+units (metres, quaternion components) the labeling functions' RBF kernel
+uses. Both numbers are printed with every selection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.ensemble import RandomForestRegressor
+from sklearn.model_selection import train_test_split
+from sklearn.neighbors import KNeighborsRegressor
+
+# The one-hot object columns are this far apart, so that no action distance
+# (the boxes are 0.2 m) makes a neighbour of another object nearer.
+OBJECT_SCALE = 10.0
+CANDIDATES = ("knn", "random_forest")
+
+
+class ForwardModel(RegressorMixin, BaseEstimator):
+    """(object one-hot, action) -> effect, with samples of the effect per input row."""
+
+    def __init__(self, kind: str = "random_forest", n_members: int = 50, random_state: int = 0):
+        self.kind = kind
+        self.n_members = n_members
+        self.random_state = random_state
+
+    def _inputs(self, objects: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        index = {o: i for i, o in enumerate(self.objects_)}
+        onehot = np.zeros((len(objects), len(self.objects_)))
+        for row, obj in enumerate(objects):
+            onehot[row, index[obj]] = OBJECT_SCALE
+        return np.hstack([onehot, np.asarray(actions, float)])
+
+    def fit(self, X, y):
+        """``X``: rows of (object_id, a_x0 ... a_zf) as an object array; ``y``: effects (n, 7)."""
+        X = np.asarray(X, dtype=object)
+        self.objects_ = sorted(set(X[:, 0].tolist()))
+        inputs = self._inputs(X[:, 0], X[:, 1:].astype(float))
+        self.effects_ = np.asarray(y, float)
+        if self.kind == "knn":
+            k = min(self.n_members, len(inputs))
+            self.model_ = KNeighborsRegressor(n_neighbors=k).fit(inputs, self.effects_)
+        elif self.kind == "random_forest":
+            self.model_ = RandomForestRegressor(
+                n_estimators=self.n_members,
+                min_samples_leaf=1,
+                max_features=0.6,
+                random_state=self.random_state,
+            ).fit(inputs, self.effects_)
+        else:
+            raise ValueError(f"unknown forward model {self.kind!r}")
+        return self
+
+    def predict(self, X) -> np.ndarray:
+        return self.samples(X).mean(axis=1)
+
+    def samples(self, X) -> np.ndarray:
+        """(n, members, 7): effect samples for each input row."""
+        X = np.asarray(X, dtype=object)
+        inputs = self._inputs(X[:, 0], X[:, 1:].astype(float))
+        if self.kind == "knn":
+            _, idx = self.model_.kneighbors(inputs)
+            return self.effects_[idx]
+        return np.stack([t.predict(inputs) for t in self.model_.estimators_], axis=1)
+
+
+def forward_inputs(objects, actions) -> np.ndarray:
+    """The X of a forward model: object id then the 6 action numbers, per row."""
+    rows = np.empty((len(objects), 7), dtype=object)
+    rows[:, 0] = list(objects)
+    rows[:, 1:] = np.asarray(actions, float)
+    return rows
+
+
+@dataclass
+class ForwardChoice:
+    model: ForwardModel
+    held_out_rmse: dict[str, float]  # candidate -> RMSE of the mean effect, raw units
+    baseline_rmse: float  # the object's mean effect, for scale
+    chosen: str
+    n_episodes: int
+
+
+def choose_forward(
+    objects: np.ndarray, actions: np.ndarray, effects: np.ndarray, seed: int = 0
+) -> ForwardChoice:
+    """Fit each candidate on 80% of the episodes, keep the lowest held-out RMSE, refit on all."""
+    X = forward_inputs(objects, actions)
+    y = np.asarray(effects, float)
+    strat = objects if min(np.unique(objects, return_counts=True)[1]) >= 2 else None
+    tr, te = train_test_split(np.arange(len(y)), test_size=0.2, random_state=seed, stratify=strat)
+    errors = {}
+    for kind in CANDIDATES:
+        members = 10 if kind == "knn" else 50
+        model = ForwardModel(kind, members, seed).fit(X[tr], y[tr])
+        errors[kind] = float(np.sqrt(np.mean((model.predict(X[te]) - y[te]) ** 2)))
+    means = {o: y[tr][objects[tr] == o].mean(axis=0) for o in set(objects[tr])}
+    base = np.array([means.get(o, y[tr].mean(axis=0)) for o in objects[te]])
+    chosen = min(errors, key=errors.get)
+    members = 10 if chosen == "knn" else 50
+    final = clone(ForwardModel(chosen, members, seed)).fit(X, y)
+    return ForwardChoice(
+        model=final,
+        held_out_rmse={k: round(v, 6) for k, v in errors.items()},
+        baseline_rmse=round(float(np.sqrt(np.mean((base - y[te]) ** 2))), 6),
+        chosen=chosen,
+        n_episodes=len(y),
+    )

@@ -1,0 +1,161 @@
+"""Applying a trained labeling function: P(l | a, e) for every modelled label, and l_best.
+
+Eq. 3 of the paper: the labeling function f(o, a, e, l) estimated per label;
+Eq. 4: l_best = argmax_l P(l | a, e). Probabilities are the calibrated ones
+(sigmoid on out-of-fold decision values), not raw SVM scores.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.errors import AffordlakeError
+from affordlake.models.features import ACTION_FEATURES, EFFECT_FEATURES, FEATURE_SETS
+from affordlake.models.train import MODEL_FORMAT
+
+
+@dataclass(frozen=True)
+class LabelModel:
+    """A loaded model folder."""
+
+    root: Path
+    info: dict
+    valid: dict  # feature set -> {label: calibrated classifier}
+
+    @property
+    def labels(self) -> list[str]:
+        return list(self.info["labels"])
+
+    def features(self, action: np.ndarray, effect: np.ndarray, feature_set: str) -> np.ndarray:
+        """One row of ``feature_set`` from an action (6) and an effect (7), or many rows."""
+        a = np.atleast_2d(np.asarray(action, float))
+        e = np.atleast_2d(np.asarray(effect, float))
+        if a.shape[1] != len(ACTION_FEATURES) or e.shape[1] != len(EFFECT_FEATURES):
+            raise AffordlakeError(
+                f"an action has {len(ACTION_FEATURES)} numbers and an effect"
+                f" {len(EFFECT_FEATURES)}; got {a.shape[1]} and {e.shape[1]}"
+            )
+        if feature_set == "actions":
+            return a
+        if feature_set == "effects":
+            return e
+        return np.hstack([np.broadcast_to(a, (len(e), a.shape[1])) if len(a) == 1 else a, e])
+
+    def probabilities(
+        self, action: np.ndarray, effect: np.ndarray, feature_set: str = "combined"
+    ) -> dict[str, np.ndarray]:
+        """label -> P(label | x) for each row."""
+        check_feature_set(feature_set)
+        X = self.features(action, effect, feature_set)
+        return {label: m.predict_proba(X)[:, 1] for label, m in self.valid[feature_set].items()}
+
+    def threshold(self, label: str, feature_set: str) -> float:
+        """The probability above which the label is called (the ROC's Youden point)."""
+        return float(self.info["thresholds"][feature_set][label])
+
+    def check_label(self, label: str) -> None:
+        if label not in self.labels:
+            raise AffordlakeError(
+                f"--label {label!r}: not modelled by {self.root} (labels: {', '.join(self.labels)})"
+            )
+
+
+def check_feature_set(name: str) -> None:
+    if name not in FEATURE_SETS:
+        raise AffordlakeError(f"unknown feature set {name!r} ({', '.join(FEATURE_SETS)})")
+
+
+def read_info(model_dir: Path) -> dict:
+    path = Path(model_dir) / "model.json"
+    if not path.is_file():
+        raise AffordlakeError(
+            f"{model_dir}: not a model folder (no model.json; run `affordlake train`)"
+        )
+    try:
+        info = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise AffordlakeError(f"{path}: not valid JSON ({exc})") from None
+    if info.get("format") != MODEL_FORMAT:
+        raise AffordlakeError(f"{path}: unknown model format {info.get('format')!r}")
+    return info
+
+
+def load_model(model_dir: Path | str) -> LabelModel:
+    """A model folder, with each skops file loaded under the trusted-type list."""
+    from affordlake.models.persist import load
+
+    root = Path(model_dir)
+    info = read_info(root)
+    valid = {}
+    for name in FEATURE_SETS:
+        models = load(root / info["files"][f"valid_{name}"])
+        if not isinstance(models, dict) or sorted(models) != sorted(info["labels"]):
+            raise AffordlakeError(
+                f"{root / info['files'][f'valid_{name}']}: its labels do not match model.json's"
+            )
+        valid[name] = models
+    return LabelModel(root=root, info=info, valid=valid)
+
+
+@lru_cache(maxsize=8)
+def _cached(model_dir: str, mtime_ns: int) -> LabelModel:
+    return load_model(model_dir)
+
+
+def cached_model(model_dir: Path | str) -> LabelModel:
+    """The loaded model, reloaded when its model.json changes (a viewer calls this per frame)."""
+    path = Path(model_dir) / "model.json"
+    mtime = path.stat().st_mtime_ns if path.exists() else 0
+    return _cached(str(Path(model_dir).resolve()), mtime)
+
+
+def predict_labels(model_dir: Path | str, action, effect, feature_set: str = "combined") -> dict:
+    """``{"probabilities": {label: p}, "best": label, "feature_set": ...}`` for one (a, e).
+
+    ``best`` is Eq. 4's l_best, the label of highest probability.
+    """
+    model = cached_model(model_dir)
+    probs = {k: float(v[0]) for k, v in model.probabilities(action, effect, feature_set).items()}
+    best = max(model.labels, key=lambda label: (probs[label], -model.labels.index(label)))
+    return {"probabilities": probs, "best": best, "feature_set": feature_set}
+
+
+def episode_features(lake: Path | str, episode_id: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """The action, effect and object of one lake episode (or a one-line error)."""
+    from affordlake.lake import Lake
+    from affordlake.tables import read_table
+
+    table = read_table(
+        Lake(Path(lake)), "episodes", ["episode_id", "object_id", *FEATURE_SETS["combined"]]
+    )
+    rows = [r for r in table.to_pylist() if r["episode_id"] == episode_id]
+    if not rows:
+        raise AffordlakeError(f"--episode {episode_id!r}: no such episode in {lake}")
+    row = rows[0]
+    return (
+        np.array([row[c] for c in ACTION_FEATURES], float),
+        np.array([row[c] for c in EFFECT_FEATURES], float),
+        str(row["object_id"]),
+    )
+
+
+def check_vocabulary(model: LabelModel, lake: Path | str) -> None:
+    """The lake must speak the model's label vocabulary (same labels, same order)."""
+    from affordlake.lake import Lake
+    from affordlake.tables import read_table
+
+    table = read_table(Lake(Path(lake)), "labels", ["label_id", "label_order"])
+    lake_vocab = [
+        r["label_id"]
+        for r in sorted(table.to_pylist(), key=lambda r: (r["label_order"], r["label_id"]))
+    ]
+    if lake_vocab != list(model.info["vocabulary"]):
+        raise AffordlakeError(
+            f"{model.root}: trained on vocabulary [{', '.join(model.info['vocabulary'])}],"
+            f" but {lake} has [{', '.join(lake_vocab)}]; retrain on this lake"
+        )

@@ -1,0 +1,375 @@
+"""``train``: cross-validate and fit the labeling functions, write the model folder.
+
+The folder holds ``valid_<features>.skops`` (one calibrated SVM per modelled
+label), ``canonical_<features>.skops`` (Table III's predictors), ``model.json``
+(what it was trained on and how), ``metrics.json`` (the cross-validated
+numbers) and a model card ``README.md``. Every number depends only on the
+lake's rows and the seed: the same lake and seed give the same
+``metrics.json``, byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.models.estimators import (
+    CANONICAL_MODELS,
+    SVMParams,
+    calibrated,
+    canonical_model,
+    label_svm,
+    standardized_svm,
+)
+from affordlake.models.features import FEATURE_SETS, UNITS, TrainingData, load_training
+from affordlake.models.validation import (
+    canonical_accuracy,
+    label_cv,
+    macro_roc,
+    make_splits,
+    permutation_p,
+)
+
+MODEL_FORMAT = 1
+# 99 permutations resolve p down to 0.01 and keep `train` on the demo lake
+# under a minute on 2 cores; 999 (p down to 0.001) cost ten times that.
+N_PERMUTATIONS = 99
+DIGITS = 6
+
+
+@dataclass(frozen=True)
+class TrainParams:
+    """Everything that decides a model, recorded in model.json."""
+
+    labels: int = 7  # K most common valid (and canonical) labels, as the paper
+    seed: int = 0
+    n_splits: int = 4
+    n_permutations: int = N_PERMUTATIONS
+    standardized: bool = True  # also report the standardised-inputs option
+    source: str = "any"  # training_set's source filter
+    n_jobs: int = 2  # worker processes (results do not depend on it)
+    svm: SVMParams = field(default_factory=SVMParams)
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["svm"] = self.svm.to_json()
+        return d
+
+
+def top_labels(data: TrainingData, k: int, n_splits: int) -> list[str]:
+    """The ``k`` valid labels with most positive responses (ties: vocabulary order)."""
+    if k < 1:
+        raise AffordlakeError(f"--labels must be >= 1, not {k}")
+    counts = data.labels.sum(axis=0).astype(int)
+    order = sorted(range(len(data.vocabulary)), key=lambda i: (-counts[i], i))
+    chosen = [data.vocabulary[i] for i in order[:k]]
+    if k > len(data.vocabulary):
+        raise AffordlakeError(
+            f"--labels {k}: the lake's vocabulary has only {len(data.vocabulary)} labels"
+        )
+    for label in chosen:
+        y = data.y(label)
+        positives = len(set(data.episode_ids[y == 1]))
+        negatives = len(set(data.episode_ids[y == 0]))
+        if positives == 0:
+            raise AffordlakeError(
+                f"label {label!r} has no positive responses in training_set; choose fewer"
+                f" labels (--labels {k - 1}) or label more episodes"
+            )
+        if positives < n_splits or negatives < n_splits:
+            raise AffordlakeError(
+                f"label {label!r}: {positives} episodes with it and {negatives} without;"
+                f" {n_splits}-fold grouped CV needs >= {n_splits} of each (lake too small,"
+                " or choose fewer --labels)"
+            )
+    return chosen
+
+
+def top_canonical(data: TrainingData, k: int, n_splits: int) -> list[str]:
+    """The ``k`` most common canonical labels (ties: alphabetical), each in >= n_splits episodes."""
+    values, counts = np.unique(data.canonical[data.canonical != ""].astype(str), return_counts=True)
+    ranked = sorted(zip(values.tolist(), counts.tolist(), strict=True), key=lambda t: (-t[1], t[0]))
+    chosen = []
+    for label, _ in ranked[:k]:
+        if len(set(data.episode_ids[data.canonical == label])) >= n_splits:
+            chosen.append(label)
+    if len(chosen) < 2:
+        raise AffordlakeError(
+            f"training_set: fewer than 2 canonical labels appear in >= {n_splits} episodes"
+            " (lake too small for the canonical-label models)"
+        )
+    return chosen
+
+
+def check_size(data: TrainingData, n_splits: int) -> None:
+    episodes = len(set(data.episode_ids))
+    if episodes < 2 * n_splits:
+        raise AffordlakeError(
+            f"training_set: {data.n_rows} responses on {episodes} episodes; {n_splits}-fold"
+            f" grouped CV needs >= {2 * n_splits} labelled episodes (lake too small)"
+        )
+
+
+def _one_label(
+    data: TrainingData, name: str, label: str, params: TrainParams, grouped: bool, permute: bool
+):
+    """CV (and the permutation p-value) of one label on one feature set: a parallel task."""
+    X, y = data.X(name), data.y(label)
+    estimator = label_svm(params.svm, data.n_rows, params.seed)
+    splits = make_splits(y, data.episode_ids, params.n_splits, params.seed, grouped)
+    result = label_cv(estimator, X, y, splits)
+    entry = result.to_json(DIGITS)
+    entry["n_positive"] = int(y.sum())
+    entry["p_value"] = None
+    if permute and params.n_permutations:
+        p = permutation_p(estimator, X, y, splits, params.n_permutations, params.seed)
+        entry["p_value"] = round(p, DIGITS)
+    result.estimators = []  # not sent back between processes
+    return name, label, result, entry
+
+
+def _valid_label_metrics(
+    data: TrainingData, labels: list[str], params: TrainParams, grouped: bool
+) -> tuple[dict, dict]:
+    """Per feature set: macro AUROC/ROC and per-label results; and the Youden thresholds.
+
+    Permutation p-values are computed on the grouped folds only (the primary
+    protocol); the ungrouped run reports ``p_value: null``.
+    """
+    from joblib import Parallel, delayed
+
+    tasks = [(name, label) for name in FEATURE_SETS for label in labels]
+    done = Parallel(n_jobs=params.n_jobs)(
+        delayed(_one_label)(data, name, label, params, grouped, grouped) for name, label in tasks
+    )
+    out, thresholds = {}, {}
+    for name in FEATURE_SETS:
+        results = {lb: r for n, lb, r, _ in done if n == name}
+        out[name] = {
+            **macro_roc(results, DIGITS),
+            "per_label": {lb: e for n, lb, _, e in done if n == name},
+        }
+        thresholds[name] = {label: r.threshold for label, r in results.items()}
+    return out, thresholds
+
+
+def _one_standardized(data: TrainingData, name: str, label: str, params: TrainParams):
+    y = data.y(label)
+    splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
+    r = label_cv(standardized_svm(params.svm, params.seed), data.X(name), y, splits)
+    gammas = [float(e.best_params_["svc__gamma"]) for e in r.estimators]
+    r.estimators = []
+    return name, label, r, gammas
+
+
+def _standardized_metrics(data: TrainingData, labels: list[str], params: TrainParams) -> dict:
+    """The documented option: standardised inputs, gamma from an inner CV (grouped outer folds)."""
+    from joblib import Parallel, delayed
+
+    done = Parallel(n_jobs=params.n_jobs)(
+        delayed(_one_standardized)(data, name, label, params)
+        for name in FEATURE_SETS
+        for label in labels
+    )
+    out = {}
+    for name in FEATURE_SETS:
+        results = {lb: r for n, lb, r, _ in done if n == name}
+        out[name] = {
+            "macro_auroc": macro_roc(results, DIGITS)["macro_auroc"],
+            "per_label": {
+                lb: {"auroc": round(r.auroc, DIGITS), "gamma_per_fold": g}
+                for n, lb, r, g in done
+                if n == name
+            },
+        }
+    return out
+
+
+def _canonical_metrics(
+    data: TrainingData, canonical: list[str], params: TrainParams, grouped: bool
+) -> dict:
+    rows = np.isin(data.canonical, canonical)
+    y = data.canonical[rows].astype(str)
+    splits = make_splits(y, data.episode_ids[rows], params.n_splits, params.seed, grouped)
+    out = {}
+    for name in FEATURE_SETS:
+        X = data.X(name)[rows]
+        scores = {
+            model: round(
+                canonical_accuracy(canonical_model(model, params.svm, params.seed), X, y, splits),
+                DIGITS,
+            )
+            for model in CANONICAL_MODELS
+        }
+        scores["chance"] = round(1.0 / len(canonical), DIGITS)
+        out[name] = scores
+    return out
+
+
+def evaluate(data: TrainingData, labels: list[str], canonical: list[str], params: TrainParams):
+    """metrics.json's content, and the per-label decision thresholds (grouped folds)."""
+    valid, thresholds = _valid_label_metrics(data, labels, params, grouped=True)
+    paper_valid, _ = _valid_label_metrics(data, labels, params, grouped=False)
+    metrics = {
+        "valid_labels": valid,
+        "canonical": _canonical_metrics(data, canonical, params, grouped=True),
+        "paper_protocol": {
+            "valid_labels": paper_valid,
+            "canonical": _canonical_metrics(data, canonical, params, grouped=False),
+        },
+    }
+    if params.standardized:
+        metrics["standardized"] = {"valid_labels": _standardized_metrics(data, labels, params)}
+    return metrics, thresholds
+
+
+def fit_final(data: TrainingData, labels: list[str], canonical: list[str], params: TrainParams):
+    """The models on all rows: calibrated per-label SVMs and Table III's predictors."""
+    valid, canon = {}, {}
+    for name in FEATURE_SETS:
+        X = data.X(name)
+        valid[name] = {}
+        for label in labels:
+            y = data.y(label)
+            splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
+            base = label_svm(params.svm, data.n_rows, params.seed)
+            valid[name][label] = calibrated(base, splits).fit(X, y)
+        rows = np.isin(data.canonical, canonical)
+        y = data.canonical[rows].astype(str)
+        canon[name] = {
+            model: canonical_model(model, params.svm, params.seed).fit(X[rows], y)
+            for model in CANONICAL_MODELS
+        }
+    return valid, canon
+
+
+def probability_threshold(model, decision_threshold: float) -> float:
+    """The calibrated probability at a decision value (the sigmoid is monotone)."""
+    calibrator = model.calibrated_classifiers_[0].calibrators[0]
+    return float(calibrator.predict(np.array([decision_threshold]))[0])
+
+
+def library_versions() -> dict:
+    import duckdb
+    import scipy
+    import sklearn
+    import skops
+
+    from affordlake import __version__
+
+    return {
+        "affordlake": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "scikit-learn": sklearn.__version__,
+        "skops": skops.__version__,
+        "duckdb": duckdb.__version__,
+    }
+
+
+@dataclass
+class TrainResult:
+    out: Path
+    metrics: dict
+    info: dict
+
+
+def train(lake_root: Path | str, out: Path | str, params: TrainParams | None = None) -> TrainResult:
+    """Train on the lake's training_set and write the model folder (replaced whole)."""
+    from affordlake.models.card import model_card
+    from affordlake.models.persist import save
+    from affordlake.tables import lake_state
+
+    params = params or TrainParams()
+    lake = Lake(Path(lake_root))
+    state = lake_state(lake)
+    data = load_training(lake.root, params.source)
+    check_size(data, params.n_splits)
+    labels = top_labels(data, params.labels, params.n_splits)
+    canonical = top_canonical(data, params.labels, params.n_splits)
+    metrics, thresholds = evaluate(data, labels, canonical, params)
+    valid, canon = fit_final(data, labels, canonical, params)
+    info = {
+        "format": MODEL_FORMAT,
+        "vocabulary": data.vocabulary,
+        "labels": labels,
+        "canonical_labels": canonical,
+        "features": {name: list(cols) for name, cols in FEATURE_SETS.items()},
+        "units": UNITS,
+        "lake": {
+            "path": str(lake.root.resolve()),
+            **state,
+            "training_rows": data.n_rows,
+            "training_episodes": len(set(data.episode_ids)),
+            "training_rows_sha256": data.rows_sha256(),
+            "query": "training_set",
+            "query_params": {"source": params.source},
+        },
+        "label_sources": sorted(set(_sources(lake))),
+        "params": params.to_json(),
+        "estimator": "nystroem" if data.n_rows > params.svm.nystroem_above else "exact_svc",
+        "seed": params.seed,
+        "libraries": library_versions(),
+        "thresholds": {
+            name: {
+                label: round(probability_threshold(valid[name][label], t), DIGITS)
+                for label, t in per.items()
+            }
+            for name, per in thresholds.items()
+        },
+        "files": {
+            **{f"valid_{n}": f"valid_{n}.skops" for n in FEATURE_SETS},
+            **{f"canonical_{n}": f"canonical_{n}.skops" for n in FEATURE_SETS},
+        },
+    }
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        for name in FEATURE_SETS:
+            save(valid[name], staging / f"valid_{name}.skops")
+            save(canon[name], staging / f"canonical_{name}.skops")
+        _write_json(staging / "model.json", info)
+        _write_json(staging / "metrics.json", metrics)
+        (staging / "README.md").write_text(model_card(info, metrics))
+        staging.chmod(0o755)  # mkdtemp makes 0700
+        _replace_dir(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return TrainResult(out=out, metrics=metrics, info=info)
+
+
+def _sources(lake: Lake) -> list[str]:
+    from affordlake.tables import read_table
+
+    return [str(s) for s in read_table(lake, "responses", ["source"]).column("source").to_pylist()]
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    path.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def _replace_dir(staging: Path, out: Path) -> None:
+    """Put the finished folder in place: a reader sees the old model or the new one."""
+    old = None
+    if out.exists():
+        if not (out / "model.json").is_file() and any(out.iterdir()):
+            raise AffordlakeError(
+                f"--out {out}: exists and is not a model folder; not replacing it"
+            )
+        old = out.with_name(f".{out.name}.old")
+        shutil.rmtree(old, ignore_errors=True)
+        out.rename(old)
+    staging.rename(out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,129 @@
+"""Cross-validation of the labeling functions: folds, out-of-fold scores, AUROC, p-values.
+
+An episode has several responses with the same features. Ungrouped folds (the
+paper's protocol) put copies of one feature vector in both the training and
+the test fold, so a classifier can score by remembering episodes; the primary
+folds are grouped by ``episode_id`` (``StratifiedGroupKFold``) so every test
+answer is about an episode the model never saw. Every fitted step (the SVM,
+and in the standardised option the scaler and the gamma search) is fitted on
+the training folds only: it is a clone per fold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.metrics import accuracy_score, roc_auc_score, roc_curve
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, permutation_test_score
+
+Splits = list[tuple[np.ndarray, np.ndarray]]
+MACRO_GRID = np.linspace(0.0, 1.0, 101)
+
+
+def make_splits(
+    y: np.ndarray, groups: np.ndarray | None, n_splits: int, seed: int, grouped: bool = True
+) -> Splits:
+    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False."""
+    X = np.zeros((len(y), 1))
+    if grouped:
+        cv = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+        return [(tr, te) for tr, te in cv.split(X, y, groups)]
+    cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    return [(tr, te) for tr, te in cv.split(X, y)]
+
+
+@dataclass
+class LabelCV:
+    """Out-of-fold results of one binary labeling function."""
+
+    scores: np.ndarray  # (n,) out-of-fold decision values
+    auroc: float  # from the pooled out-of-fold scores
+    fold_auroc: list[float]
+    fpr: np.ndarray
+    tpr: np.ndarray
+    threshold: float  # decision value at the ROC's Youden point (max tpr - fpr)
+    estimators: list  # the per-fold fitted clones (to inspect what each saw)
+
+    def to_json(self, digits: int = 6) -> dict:
+        folds = np.array(self.fold_auroc, float)
+        return {
+            "auroc": round(self.auroc, digits),
+            "fold_auroc_mean": round(float(np.nanmean(folds)), digits),
+            "fold_auroc_sd": round(float(np.nanstd(folds, ddof=1)), digits)
+            if len(folds) > 1
+            else 0.0,
+            "fold_auroc": [round(float(a), digits) for a in folds],
+            "roc": {
+                "fpr": [round(float(v), digits) for v in self.fpr],
+                "tpr": [round(float(v), digits) for v in self.tpr],
+            },
+        }
+
+
+def label_cv(estimator, X: np.ndarray, y: np.ndarray, splits: Splits) -> LabelCV:
+    """Fit a clone per fold on its training rows; score its test rows."""
+    scores = np.full(len(y), np.nan)
+    fold_auroc, fitted = [], []
+    for train, test in splits:
+        model = clone(estimator).fit(X[train], y[train])
+        scores[test] = model.decision_function(X[test])
+        fitted.append(model)
+        both = len(np.unique(y[test])) == 2
+        fold_auroc.append(roc_auc_score(y[test], scores[test]) if both else np.nan)
+    fpr, tpr, thresholds = roc_curve(y, scores)
+    best = int(np.argmax(tpr - fpr))
+    threshold = float(thresholds[best]) if np.isfinite(thresholds[best]) else float(scores.max())
+    return LabelCV(
+        scores=scores,
+        auroc=float(roc_auc_score(y, scores)),
+        fold_auroc=[float(a) for a in fold_auroc],
+        fpr=fpr,
+        tpr=tpr,
+        threshold=threshold,
+        estimators=fitted,
+    )
+
+
+def permutation_p(
+    estimator, X: np.ndarray, y: np.ndarray, splits: Splits, n_permutations: int, seed: int
+) -> float:
+    """p-value of the fold-mean AUROC against label permutations, (C + 1) / (N + 1).
+
+    The folds are fixed (the grouped ones) and the labels are permuted across
+    all rows (``groups`` is not passed: sklearn would permute within groups).
+    """
+    _, _, p = permutation_test_score(
+        estimator,
+        X,
+        y,
+        cv=splits,
+        n_permutations=n_permutations,
+        random_state=seed,
+        scoring="roc_auc",
+    )
+    return float(p)
+
+
+def macro_roc(results: dict[str, LabelCV], digits: int = 6) -> dict:
+    """The labels' mean AUROC (the paper's 'mean across all labels') and mean ROC curve."""
+    tprs = [np.interp(MACRO_GRID, r.fpr, r.tpr) for r in results.values()]
+    mean_tpr = np.mean(tprs, axis=0) if tprs else MACRO_GRID
+    if tprs:
+        mean_tpr[0] = 0.0
+    return {
+        "macro_auroc": round(float(np.mean([r.auroc for r in results.values()])), digits),
+        "macro_roc": {
+            "fpr": [round(float(v), digits) for v in MACRO_GRID],
+            "tpr": [round(float(v), digits) for v in mean_tpr],
+        },
+    }
+
+
+def canonical_accuracy(estimator, X: np.ndarray, y: np.ndarray, splits: Splits) -> float:
+    """Accuracy of out-of-fold predictions (each row predicted by the fold that held it out)."""
+    predicted = np.empty(len(y), dtype=object)
+    for train, test in splits:
+        predicted[test] = clone(estimator).fit(X[train], y[train]).predict(X[test])
+    return float(accuracy_score(y.astype(str), predicted.astype(str)))
