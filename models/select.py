@@ -1,0 +1,181 @@
+"""``select-action``: invert the labeling function to choose actions likely to get a label.
+
+argmax_a E[P(L | a, e)] with e ~ forward model(object, a), searched over the
+lake's action box by the cross-entropy method. The forward model is learned
+from every episode of the lake (labels not needed); see ``forward.py`` for
+which model and why.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.models.cem import CEMParams, cem_maximize
+from affordlake.models.features import ACTION_FEATURES, EFFECT_FEATURES
+from affordlake.models.forward import choose_forward, forward_inputs
+
+TRIALS = 4  # simulated episodes per chosen action under --verify
+
+
+def _episodes(lake: Lake):
+    from affordlake.tables import read_table
+
+    table = read_table(
+        lake, "episodes", ["object_id", "sim_params", *ACTION_FEATURES, *EFFECT_FEATURES]
+    )
+    if table.num_rows == 0:
+        raise AffordlakeError(f"{lake.root}: no episodes (run `affordlake ingest episodes`)")
+    cols = {c: table.column(c).to_pylist() for c in table.column_names}
+    objects = np.array(cols["object_id"], dtype=object)
+    actions = np.column_stack([np.asarray(cols[c], float) for c in ACTION_FEATURES])
+    effects = np.column_stack([np.asarray(cols[c], float) for c in EFFECT_FEATURES])
+    return objects, actions, effects, cols["sim_params"]
+
+
+def action_box(sim_params: str) -> tuple[np.ndarray, np.ndarray]:
+    """The start and end cubes the lake's actions were drawn from, as (low, high) of 6."""
+    space = json.loads(sim_params)["action_space"]
+    c = np.concatenate([space["start_center"], space["end_center"]])
+    half = np.concatenate([space["start_size"], space["end_size"]]) / 2
+    return c - half, c + half
+
+
+def _is_round(lake: Lake, object_id: str) -> bool:
+    from affordlake.survey.crowd_model import is_round
+    from affordlake.tables import read_table
+
+    for r in read_table(lake, "objects").to_pylist():
+        if r["object_id"] == object_id:
+            return is_round((r["dim_x_m"], r["dim_y_m"], r["dim_z_m"]))
+    return False
+
+
+def select_action(
+    model_dir: Path | str,
+    lake_root: Path | str,
+    object_id: str,
+    label: str,
+    n: int = 5,
+    seed: int = 0,
+    verify: bool = False,
+    trials: int | None = None,
+    feature_set: str = "combined",
+    cem: CEMParams | None = None,
+) -> dict:
+    """The top ``n`` actions for ``label`` on ``object_id``; with ``verify``, their success."""
+    from affordlake.models.predict import check_vocabulary, load_model
+
+    if n < 1:
+        raise AffordlakeError(f"--n must be >= 1, not {n}")
+    lake = Lake(Path(lake_root))
+    model = load_model(model_dir)
+    model.check_label(label)
+    check_vocabulary(model, lake.root)
+    objects, actions, effects, sim_params = _episodes(lake)
+    known = sorted(set(objects.tolist()))
+    if object_id not in known:
+        raise AffordlakeError(
+            f"--object {object_id!r}: no episodes of it in {lake.root} (objects: {', '.join(known)})"
+        )
+    forward = choose_forward(objects, actions, effects, seed)
+    first = int(np.flatnonzero(objects == object_id)[0])
+    low, high = action_box(sim_params[first])
+
+    def objective(candidates: np.ndarray) -> np.ndarray:
+        samples = forward.model.samples(forward_inputs([object_id] * len(candidates), candidates))
+        m, k, _ = samples.shape
+        flat_a = np.repeat(candidates, k, axis=0)
+        p = model.probabilities(flat_a, samples.reshape(m * k, -1), feature_set)[label]
+        return p.reshape(m, k).mean(axis=1)
+
+    rng = np.random.default_rng([seed, 0x5E1EC7])
+    seen, values = cem_maximize(objective, low, high, rng, cem)
+    order = np.argsort(-values, kind="stable")
+    chosen, keys = [], set()
+    for i in order:
+        key = tuple(np.round(seen[i], 3))  # millimetre duplicates are one action
+        if key not in keys:
+            keys.add(key)
+            chosen.append(i)
+        if len(chosen) == n:
+            break
+    top = seen[chosen]
+    predicted = forward.model.predict(forward_inputs([object_id] * len(top), top))
+    result = {
+        "object_id": object_id,
+        "label": label,
+        "feature_set": feature_set,
+        "forward_model": {
+            "chosen": forward.chosen,
+            "held_out_rmse": forward.held_out_rmse,
+            "object_mean_rmse": forward.baseline_rmse,
+            "episodes": forward.n_episodes,
+        },
+        "actions": [
+            {
+                "action": [round(float(v), 4) for v in a],
+                "predicted_effect": [round(float(v), 4) for v in e],
+                "probability": round(float(values[i]), 4),
+            }
+            for a, e, i in zip(top, predicted, chosen, strict=True)
+        ],
+    }
+    if verify:
+        from affordlake.models.verify import base_rates, verify_actions
+
+        round_object = _is_round(lake, object_id)
+        trials = TRIALS if trials is None else trials
+        if trials < 1:
+            raise AffordlakeError(f"--trials must be >= 1, not {trials}")
+        checked = verify_actions(lake, model, object_id, label, top, trials, seed, round_object)
+        base = base_rates(lake, model, object_id, label, seed, round_object)
+        checked["base_rate"] = base
+        for judge, key in (
+            ("effect_classifier", "success_effect_classifier"),
+            ("crowd", "success_crowd"),
+        ):
+            rate, b = checked[key], base[judge]
+            checked[f"lift_{judge}"] = (rate / b) if rate is not None and b else None
+        result["verify"] = checked
+    return result
+
+
+def format_selection(result: dict) -> str:
+    fwd = result["forward_model"]
+    lines = [
+        f"{result['label']} on {result['object_id']}: forward model {fwd['chosen']}"
+        f" (held-out RMSE {', '.join(f'{k} {v:.4f}' for k, v in fwd['held_out_rmse'].items())};"
+        f" object mean {fwd['object_mean_rmse']:.4f}; {fwd['episodes']} episodes)",
+        f"{'P(L|a,e)':>8s}  action x0,y0,z0,xf,yf,zf (m)  ->  predicted effect dx,dy,dz,qx,qy,qz,qw",
+    ]
+    for a in result["actions"]:
+        act = ",".join(f"{v:+.3f}" for v in a["action"])
+        eff = ",".join(f"{v:+.3f}" for v in a["predicted_effect"])
+        lines.append(f"{a['probability']:8.3f}  {act}  ->  {eff}")
+    v = result.get("verify")
+    if v:
+        base = v["base_rate"]
+        lines.append(
+            f"verified on {v['episodes']} simulated episodes ({v['could_not_start']} could not"
+            " start clear of the object):"
+        )
+        for judge, key, name in (
+            ("effect_classifier", "success_effect_classifier", "effect classifier"),
+            ("crowd", "success_crowd", "simulated crowd's perception"),
+        ):
+            rate, b = v[key], base[judge]
+            lift = v[f"lift_{judge}"]
+            lines.append(
+                f"  {name}: {_pct(rate)} got {result['label']}, base rate {_pct(b)} on"
+                f" {base['episodes']} random episodes" + (f" ({lift:.1f}x)" if lift else "")
+            )
+    return "\n".join(lines)
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.0f}%"

@@ -1,0 +1,178 @@
+"""Verifying chosen actions: simulate them in PyBullet and judge what happened, two ways.
+
+1. The effect classifier: P(label | e) of the episode's measured effect, called
+   true above the label's threshold (the Youden point of its out-of-fold ROC,
+   stored in model.json).
+2. The simulated crowd's perception, independent of the model: a panel of
+   simulated people (``survey.crowd_model``) watches the episode's logged
+   trajectory and contacts (``survey.perception``); the label is called true
+   when most of the panel perceives it.
+
+The base rate uses the same two judges on the lake's own episodes of the
+object, whose actions were drawn at random.
+"""
+
+from __future__ import annotations
+
+import json
+import zlib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.lake import Lake
+
+PANEL = 5  # simulated people per episode; the label needs a majority
+VERIFY_SEED_OFFSET = 1_000_003  # verification episodes draw yaws apart from the lake's
+
+
+@dataclass
+class Judged:
+    effect_says: bool
+    crowd_says: bool
+
+
+def crowd_panel(seed: int):
+    from affordlake.survey.crowd_model import draw_people
+
+    return draw_people(np.random.default_rng([seed, 0xBA5E]), PANEL)
+
+
+def crowd_judges(cues, label: str, panel, seed: int, round_object: bool) -> bool:
+    """Does most of the panel perceive ``label`` in this episode?"""
+    from affordlake.survey.crowd_model import perceive
+
+    rng = np.random.default_rng([seed, zlib.crc32(cues.episode_id.encode())])
+    votes = sum(label in perceive(cues, person, rng, round_object) for person in panel)
+    return votes * 2 > len(panel)
+
+
+def _log_of(record, spec):
+    """An in-memory episode as the MCAP reader would return it (for the crowd's perception)."""
+    from affordlake.sim_logger.reader import Contact, EpisodeLog
+
+    contacts = [
+        Contact(c.time_s, c.positions[i], c.normals[i], float(c.forces[i]))
+        for c in record.contacts
+        for i in range(len(c.forces))
+    ]
+    return EpisodeLog(
+        metadata={
+            "episode_id": record.episode_id,
+            "object_id": record.object_id,
+            "object": json.dumps(spec.metadata()),
+        },
+        times_s=np.asarray(record.times_s, float),
+        object_poses=np.asarray(record.object_poses, float),
+        ee_poses=np.asarray(record.ee_poses, float),
+        contacts=contacts,
+        frame_count=0,
+    )
+
+
+class Simulator:
+    """One PyBullet client (physics only) that runs given actions on one object."""
+
+    def __init__(self, lake: Lake, object_id: str) -> None:
+        from affordlake.sim_logger.catalog import load_catalog, select
+        from affordlake.sim_logger.collision import collision_model
+        from affordlake.sim_logger.episode import SimParams
+        from affordlake.sim_logger.scene import connect
+
+        self.spec = select(load_catalog(), [object_id])[0]
+        self.model = collision_model(self.spec, lake.cache_dir)
+        self.params = replace(SimParams(), video=False)
+        self.client = connect("tiny")
+
+    def run(self, action: np.ndarray, seed: int, index: int):
+        """(effect, log) of one episode, or None when the action cannot start clear at this yaw."""
+        from affordlake.sim_logger.episode import EpisodeFailure, run_episode
+
+        try:
+            rec = run_episode(
+                self.client, self.spec, self.model, seed, index, self.params, None, action
+            )
+        except EpisodeFailure:
+            return None
+        return rec.effect, _log_of(rec, self.spec)
+
+    def close(self) -> None:
+        import pybullet as p
+
+        p.disconnect(self.client)
+
+
+def verify_actions(
+    lake: Lake,
+    model,
+    object_id: str,
+    label: str,
+    actions: np.ndarray,
+    trials: int,
+    seed: int,
+    round_object: bool,
+) -> dict:
+    """Simulate each action ``trials`` times (new random yaws) and judge every episode."""
+    from affordlake.survey.perception import cues_from_log
+
+    sim = Simulator(lake, object_id)
+    panel = crowd_panel(seed)
+    threshold = model.threshold(label, "effects")
+    effect_hits = crowd_hits = ran = failed = 0
+    per_action = []
+    try:
+        for i, action in enumerate(actions):
+            hits = [0, 0, 0]
+            for t in range(trials):
+                out = sim.run(np.asarray(action, float), VERIFY_SEED_OFFSET + seed, i * trials + t)
+                if out is None:
+                    failed += 1
+                    continue
+                effect, log = out
+                p = model.probabilities(np.zeros(6), effect, "effects")[label][0]
+                by_effect = bool(p >= threshold)
+                by_crowd = crowd_judges(cues_from_log(log), label, panel, seed, round_object)
+                hits[0] += by_effect
+                hits[1] += by_crowd
+                hits[2] += 1
+            per_action.append({"episodes": hits[2], "effect": hits[0], "crowd": hits[1]})
+            effect_hits += hits[0]
+            crowd_hits += hits[1]
+            ran += hits[2]
+    finally:
+        sim.close()
+    return {
+        "episodes": ran,
+        "could_not_start": failed,
+        "success_effect_classifier": effect_hits / ran if ran else None,
+        "success_crowd": crowd_hits / ran if ran else None,
+        "per_action": per_action,
+    }
+
+
+def base_rates(
+    lake: Lake, model, object_id: str, label: str, seed: int, round_object: bool
+) -> dict:
+    """The label's rate on the lake's random-action episodes of the object, by both judges."""
+    from affordlake.models.features import EFFECT_FEATURES
+    from affordlake.survey.perception import episode_cues
+    from affordlake.tables import read_table
+
+    table = read_table(lake, "episodes", ["episode_id", "object_id", "mcap_path", *EFFECT_FEATURES])
+    rows = [r for r in table.to_pylist() if r["object_id"] == object_id]
+    effects = np.array([[r[c] for c in EFFECT_FEATURES] for r in rows], float)
+    p = model.probabilities(np.zeros(6), effects, "effects")[label]
+    panel = crowd_panel(seed)
+    crowd = [
+        crowd_judges(
+            episode_cues(Path(lake.root) / r["mcap_path"]), label, panel, seed, round_object
+        )
+        for r in rows
+        if (Path(lake.root) / r["mcap_path"]).is_file()
+    ]
+    return {
+        "episodes": len(rows),
+        "effect_classifier": float(np.mean(p >= model.threshold(label, "effects"))),
+        "crowd": float(np.mean(crowd)) if crowd else None,
+    }
