@@ -24,30 +24,30 @@ def _fmt(x) -> str:
     return "-" if x is None else f"{x:.2f}"
 
 
-def canonical_table(metrics: dict, with_paper: bool = True) -> str:
-    """Table III's shape: one row per predictor, one column per feature set."""
-    head = "| predictor | " + " | ".join(SETS) + " |"
-    if with_paper:
-        head = "| predictor | " + " | ".join(f"{s} (paper)" for s in SETS) + " |"
-    lines = [head, "|---|" + "---|" * len(SETS)]
-    for key, name in CANONICAL_NAMES.items():
-        cells = []
-        for s in SETS:
-            ours = _fmt(metrics["canonical"][s][key])
-            cells.append(f"{ours} ({_fmt(PAPER_CANONICAL[key][s])})" if with_paper else ours)
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+def md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines)
 
 
-def valid_table(metrics: dict) -> str:
-    """Per-label AUROC (grouped folds), p-value, and the paper-protocol AUROC beside it."""
+def canonical_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
+    """Table III's shape: one row per predictor, ours (paper's) per feature set."""
+    header = ["predictor", *(f"{s} (paper)" for s in SETS)]
+    rows = []
+    for key, name in CANONICAL_NAMES.items():
+        cells = [
+            f"{_fmt(metrics['canonical'][s][key])} ({_fmt(PAPER_CANONICAL[key][s])})" for s in SETS
+        ]
+        rows.append([name, *cells])
+    return header, rows
+
+
+def valid_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
+    """Per-label AUROC ± fold sd (p-value) on grouped folds, [ungrouped AUROC] beside it."""
     valid, paper = metrics["valid_labels"], metrics["paper_protocol"]["valid_labels"]
-    labels = list(valid["effects"]["per_label"])
-    lines = [
-        "| label | n+ | " + " | ".join(f"{s} AUROC (p) [ungrouped]" for s in SETS) + " |",
-        "|---|---|" + "---|" * len(SETS),
-    ]
-    for label in labels:
+    header = ["label", "n+", *(f"{s} AUROC ± sd (p) [ungrouped]" for s in SETS)]
+    rows = []
+    for label in valid["effects"]["per_label"]:
         cells = []
         for s in SETS:
             e = valid[s]["per_label"][label]
@@ -56,28 +56,41 @@ def valid_table(metrics: dict) -> str:
                 f"{e['auroc']:.2f} ± {e['fold_auroc_sd']:.2f} ({p})"
                 f" [{paper[s]['per_label'][label]['auroc']:.2f}]"
             )
-        n = valid["effects"]["per_label"][label]["n_positive"]
-        lines.append(f"| {label} | {n} | " + " | ".join(cells) + " |")
+        rows.append([label, str(valid["effects"]["per_label"][label]["n_positive"]), *cells])
     macro = [
         f"{valid[s]['macro_auroc']:.2f} [{paper[s]['macro_auroc']:.2f}]"
         f" (paper {_fmt(PAPER_MACRO_AUROC[s])})"
         for s in SETS
     ]
-    lines.append("| **macro** | | " + " | ".join(macro) + " |")
-    return "\n".join(lines)
+    rows.append(["macro", "", *macro])
+    if "standardized" in metrics:
+        std = metrics["standardized"]["valid_labels"]
+        rows.append(
+            ["macro, standardised option", "", *(f"{std[s]['macro_auroc']:.2f}" for s in SETS)]
+        )
+    return header, rows
+
+
+def canonical_table(metrics: dict) -> str:
+    return md_table(*canonical_rows(metrics))
+
+
+def valid_table(metrics: dict) -> str:
+    return md_table(*valid_rows(metrics))
+
+
+SIMULATED_BANNER = (
+    "Labels from the simulated crowd. These labels come from affordlake's simulated crowd"
+    " (source = simulated), so every number here measures a property of the crowd model,"
+    " not of people."
+)
 
 
 def model_card(info: dict, metrics: dict) -> str:
     lake = info["lake"]
     params = info["params"]
     simulated = "simulated" in info.get("label_sources", [])
-    banner = (
-        "> **Labels from the simulated crowd.** These labels come from affordlake's"
-        " simulated crowd (`source = simulated`), so every number here measures a property"
-        " of the crowd model, not of people.\n\n"
-        if simulated
-        else ""
-    )
+    banner = f"> **{SIMULATED_BANNER}**\n\n" if simulated else ""
     svm = params["svm"]
     return f"""# Labeled affordance model
 

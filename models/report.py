@@ -1,0 +1,229 @@
+"""``report``: the results on one page, HTML (self-contained) and Markdown.
+
+The dataset summary, Table II, Figs. 5-8 (the label queries' figures,
+``queries.plots``), Fig. 9 and Tables III from the model's metrics, each
+beside the paper's published value where there is one. The HTML carries its
+figures inline as data URIs and loads nothing from the network; the Markdown
+links the same figures as files in ``figures/``. When the labels come from
+the simulated crowd, both open with a banner saying so.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import tempfile
+from pathlib import Path
+
+from affordlake.atomic import atomic_path, write_text
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+from affordlake.models.card import (
+    SIMULATED_BANNER,
+    canonical_rows,
+    md_table,
+    valid_rows,
+)
+
+# Table II of the paper (percentages of responses).
+PAPER_TABLE_II = {
+    ("total", "all"): "448 responses, 319 participants",
+    ("sex", "female"): "51.3%",
+    ("sex", "male"): "47.8%",
+    ("robot_familiarity", "never"): "80.3% (360)",
+    ("robot_familiarity", "lt10"): "12.3% (55)",
+    ("robot_familiarity", "gt10"): "7.3% (33)",
+    ("english_first", "yes"): "95.1% (426)",
+    ("english_first", "no"): "4.9% (22)",
+}
+FIGURES = (
+    ("label_frequencies", "Fig. 5: label frequencies (freeform, canonical, valid)"),
+    ("cooccurrence", "Fig. 6: co-occurrence of valid labels"),
+    ("cp_matrix", "Fig. 7: conditional-probability matrix"),
+    ("hierarchy", "Fig. 8: label hierarchies at two CP thresholds"),
+    ("fig9_roc", "Fig. 9: ROC of the per-label SVMs (grouped folds)"),
+    ("fig9_roc_paper_protocol", "Fig. 9, paper's protocol (ungrouped folds)"),
+)
+PAPER_NOTES = {
+    "label_frequencies": "Paper: 57% of responses gave at most one valid label.",
+    "cp_matrix": "Paper: CP(knock, touch) = 0.93.",
+    "fig9_roc": "Paper: macro AUROC effects 0.87, actions 0.65.",
+}
+
+
+def _dataset_rows(lake: Lake, info: dict) -> tuple[list[str], list[list[str]]]:
+    from affordlake.queries.runner import run_sql
+
+    per_object = run_sql(
+        lake.root,
+        "SELECT e.object_id, count(DISTINCT e.episode_id) AS episodes, count(r.response_id)"
+        " AS responses FROM episodes e LEFT JOIN responses r ON r.episode_id = e.episode_id"
+        " AND r.passed_quality_checks GROUP BY e.object_id ORDER BY e.object_id",
+    ).to_pylist()
+    rows = [[r["object_id"], str(r["episodes"]), str(r["responses"])] for r in per_object]
+    rows.append(
+        [
+            "all (trained on)",
+            str(info["lake"]["training_episodes"]),
+            str(info["lake"]["training_rows"]),
+        ]
+    )
+    return ["object", "episodes", "responses (passed checks)"], rows
+
+
+def _table_ii_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
+    from affordlake.queries.runner import run_query
+
+    rows = []
+    for r in run_query(lake.root, "participant_stats").to_pylist():
+        key = (r["metric"], r["value"])
+        if key == ("total", "all"):
+            ours = f"{r['responses']} responses, {r['participants']} participants"
+        else:
+            ours = f"{r['responses_pct']}% ({r['responses']})"
+        rows.append([r["metric"], r["value"], ours, PAPER_TABLE_II.get(key, "-")])
+    return ["metric", "value", "this lake", "paper"], rows
+
+
+def _figures(lake: Lake, metrics: dict, folder: Path) -> dict[str, Path]:
+    """Every figure as PNG in ``folder``: Figs. 5-8 from the queries, Fig. 9 from the metrics."""
+    import matplotlib.pyplot as plt
+
+    from affordlake.models.figures import roc_figure
+    from affordlake.queries.plots import write_plots
+
+    paths = {p.stem: p for p in write_plots(lake.root, "all", folder) if p.suffix == ".png"}
+    for stem, valid, title in (
+        ("fig9_roc", metrics["valid_labels"], "Valid-label SVMs, folds grouped by episode"),
+        (
+            "fig9_roc_paper_protocol",
+            metrics["paper_protocol"]["valid_labels"],
+            "Valid-label SVMs, ungrouped folds (the paper's protocol)",
+        ),
+    ):
+        fig = roc_figure(valid, title)
+        target = folder / f"{stem}.png"
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format="png", dpi=110)
+        plt.close(fig)
+        paths[stem] = target
+    return paths
+
+
+def _html_table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+STYLE = """
+body { font-family: sans-serif; max-width: 1200px; margin: 2em auto; color: #222; }
+.banner { background: #fff3cd; border: 2px solid #e0a800; padding: 1em; font-weight: bold; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+th, td { border: 1px solid #bbb; padding: 0.3em 0.6em; text-align: left; }
+th { background: #eee; }
+figure { margin: 1.5em 0; }
+figure img { max-width: 100%; border: 1px solid #ddd; }
+.note { color: #555; font-style: italic; }
+"""
+
+
+def write_report(
+    lake_root: Path | str, model_dir: Path | str, out: Path | str
+) -> tuple[Path, Path]:
+    """Write ``out/report.html`` and ``out/report.md`` (with ``out/figures/``); return both paths."""
+    from affordlake.models.predict import check_vocabulary, load_model
+    from affordlake.tables import lake_state
+
+    lake = Lake(Path(lake_root))
+    model = load_model(model_dir)
+    check_vocabulary(model, lake.root)
+    info = model.info
+    metrics_path = Path(model_dir) / "metrics.json"
+    try:
+        metrics = json.loads(metrics_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise AffordlakeError(f"{metrics_path}: cannot read ({exc})") from None
+    out = Path(out)
+    state = lake_state(lake)
+    from affordlake.tables import read_table
+
+    sources = sorted(set(read_table(lake, "responses", ["source"]).column("source").to_pylist()))
+    simulated = "simulated" in sources
+    sections = [
+        ("Dataset", _dataset_rows(lake, info)),
+        ("Participants (Table II)", _table_ii_rows(lake)),
+        ("Valid-label prediction (Fig. 9)", valid_rows(metrics)),
+        ("Canonical-label prediction (Table III, accuracy)", canonical_rows(metrics)),
+    ]
+    provenance = (
+        f"Lake {lake.root} at snapshot {state['snapshot_id']} ({', '.join(f'{k} {v}' for k, v in state['tables'].items() if v)});"
+        f" model trained at snapshot {info['lake']['snapshot_id']} on {info['lake']['training_rows']}"
+        f" responses (rows sha256 {info['lake']['training_rows_sha256'][:16]}...), seed {info['seed']}."
+        f" Label sources: {', '.join(sources) or 'none'}."
+    )
+    stale = state["snapshot_id"] != info["lake"]["snapshot_id"]
+    figures_dir = out / "figures"
+    with tempfile.TemporaryDirectory() as tmp:
+        figs = _figures(lake, metrics, Path(tmp))
+        figures_dir.mkdir(parents=True, exist_ok=True)
+        data = {}
+        for stem, path in figs.items():
+            blob = path.read_bytes()
+            data[stem] = blob
+            with atomic_path(figures_dir / f"{stem}.png") as t:
+                t.write_bytes(blob)
+
+    md = ["# affordlake results report", ""]
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>affordlake results report</title>",
+             f"<style>{STYLE}</style></head><body><h1>affordlake results report</h1>"]  # fmt: skip
+    if simulated:
+        md += [f"> **{SIMULATED_BANNER}**", ""]
+        parts.append(f"<p class='banner' id='simulated-banner'>{html.escape(SIMULATED_BANNER)}</p>")
+    if stale:
+        warn = "The lake has changed since the model was trained: retrain for current numbers."
+        md += [f"> {warn}", ""]
+        parts.append(f"<p class='banner'>{html.escape(warn)}</p>")
+    md += [provenance, ""]
+    parts.append(f"<p>{html.escape(provenance)}</p>")
+    notes = {
+        "Valid-label prediction (Fig. 9)": "Pooled out-of-fold AUROC, folds grouped by episode,"
+        " ± sd of the per-fold AUROCs, permutation p-value; [ungrouped folds, the paper's"
+        " protocol]. The paper's SVMs used gamma = 2, C = 1; here on the features' own units"
+        " (metres, quaternion components), with the standardised-inputs option (gamma by inner"
+        " CV) beside it. Ungrouped folds score higher: an episode's several answers share one"
+        " feature vector, so a test answer's copies sit in the training folds.",
+        "Canonical-label prediction (Table III, accuracy)": "Out-of-fold accuracy over the"
+        " responses whose canonical label is one of the top canonical labels, folds grouped"
+        " by episode; the paper's value in brackets.",
+    }
+    for title, (header, rows) in sections:
+        md += [f"## {title}", ""]
+        parts.append(f"<h2>{html.escape(title)}</h2>")
+        if title in notes:
+            md += [notes[title], ""]
+            parts.append(f"<p class='note'>{html.escape(notes[title])}</p>")
+        md += [md_table(header, rows), ""]
+        parts.append(_html_table(header, rows))
+    md += ["## Figures", ""]
+    parts.append("<h2>Figures</h2>")
+    for stem, caption in FIGURES:
+        note = PAPER_NOTES.get(stem, "")
+        md += [f"### {caption}", "", f"![{caption}](figures/{stem}.png)", ""]
+        if note:
+            md += [note, ""]
+        uri = "data:image/png;base64," + base64.b64encode(data[stem]).decode()
+        parts.append(
+            f"<figure data-figure='{stem}'><img alt='{html.escape(caption)}' src='{uri}'>"
+            f"<figcaption>{html.escape(caption)}"
+            + (f" <span class='note'>{html.escape(note)}</span>" if note else "")
+            + "</figcaption></figure>"
+        )
+    parts.append("</body></html>")
+    html_path, md_path = out / "report.html", out / "report.md"
+    write_text(html_path, "\n".join(parts) + "\n")
+    write_text(md_path, "\n".join(md) + "\n")
+    return html_path, md_path
