@@ -1,0 +1,63 @@
+"""Small lakes for the models tests: episodes with known effects, labels by a known rule."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from affordlake.queries.toy_lake import ACTION, EFFECT, make_lake
+
+VOCABULARY = ("nothing", "push", "tip")
+
+
+def rule_lake(
+    root: Path,
+    rule: str = "threshold",
+    episodes: int = 120,
+    responses_per_episode: int = 1,
+    seed: int = 0,
+    vocabulary: tuple[str, ...] = VOCABULARY,
+):
+    """A lake whose ``push`` label follows ``rule``; every other response says ``nothing``.
+
+    - ``threshold``: push iff the effect's dx > 0 (a threshold of one effect feature);
+    - ``shuffled``: the threshold labels, permuted across episodes;
+    - ``random``: push with probability 1/2 per episode, the same in all its responses.
+
+    Actions are uniform in a 0.3 m box; effects: displacement uniform in +-0.3 m,
+    small rotations (quaternion near identity), as episodes' effects are.
+    """
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-0.15, 0.15, (episodes, 6))
+    effects = np.column_stack(
+        [
+            rng.uniform(-0.3, 0.3, (episodes, 3)),
+            rng.normal(0, 0.05, (episodes, 3)),
+            np.ones(episodes),
+        ]
+    )
+    push = effects[:, 0] > 0
+    if rule == "shuffled":
+        push = rng.permutation(push)
+    elif rule == "random":
+        push = rng.random(episodes) < 0.5
+    elif rule != "threshold":
+        raise ValueError(rule)
+    rows, responses = [], []
+    for i in range(episodes):
+        eid = f"ep{i:04d}"
+        rows.append({"episode_id": eid, **dict(zip(ACTION, actions[i], strict=True)),
+                     **dict(zip(EFFECT, effects[i], strict=True))})  # fmt: skip
+        label = "push" if push[i] else "nothing"
+        for r in range(responses_per_episode):
+            responses.append(
+                {
+                    "response_id": f"r{i:04d}-{r}",
+                    "episode_id": eid,
+                    "participant_id": f"p{i % 17}",
+                    "labels": [label],
+                    "canonical_label": label,
+                }
+            )
+    return make_lake(Path(root), responses, labels=vocabulary, episodes=rows)

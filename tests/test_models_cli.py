@@ -1,0 +1,157 @@
+"""`affordlake train` / `predict` on small lakes: the artifact, determinism, skops trust, bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from models_helpers import rule_lake
+
+from affordlake.cli import main
+from affordlake.errors import AffordlakeError
+from affordlake.models import persist
+from affordlake.models.predict import load_model, predict_labels
+from affordlake.queries.toy_lake import make_lake
+
+SETS = ("actions", "effects", "combined")
+CANONICAL_KEYS = {"svm", "nearest_neighbor", "random_forest", "most_common", "chance"}
+
+
+def _error(capsys, argv: list[str]) -> str:
+    """Run the CLI expecting one `affordlake: error:` line and exit 2; return that line."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("affordlake: error: "), err
+    return err[0]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("models_cli")
+    lake = rule_lake(root / "lake", episodes=60, responses_per_episode=2).root
+    out = root / "model"
+    assert main(["train", "--lake", str(lake), "--out", str(out), "--labels", "2",
+                 "--permutations", "9"]) == 0  # fmt: skip
+    return lake, out
+
+
+def test_train_writes_the_model_folder_in_the_documented_shape(trained):
+    lake, out = trained
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["README.md", "model.json", "metrics.json"]
+        + [f"{kind}_{s}.skops" for kind in ("valid", "canonical") for s in SETS]
+    )
+    info = json.loads((out / "model.json").read_text())
+    assert info["vocabulary"] == ["nothing", "push", "tip"]
+    assert sorted(info["labels"]) == ["nothing", "push"]  # the 2 most common
+    assert info["features"]["combined"][:2] == ["a_x0", "a_y0"] and info["units"]["e_qw"]
+    assert info["lake"]["snapshot_id"] == 1 and info["lake"]["tables"]["responses"] == 120
+    assert info["lake"]["training_rows"] == 120 and len(info["lake"]["training_rows_sha256"]) == 64
+    assert {"scikit-learn", "skops", "numpy"} <= set(info["libraries"])
+    assert info["params"]["svm"] == {"gamma": 2.0, "C": 1.0, "nystroem_above": 5000,
+                                     "nystroem_components": 300}  # fmt: skip
+    assert info["seed"] == 0 and info["estimator"] == "exact_svc"
+    metrics = json.loads((out / "metrics.json").read_text())
+    for block in (metrics, metrics["paper_protocol"]):
+        for s in SETS:
+            per = block["valid_labels"][s]["per_label"]
+            assert set(per) == {"nothing", "push"}
+            assert 0 <= block["valid_labels"][s]["macro_auroc"] <= 1
+            assert set(block["canonical"][s]) == CANONICAL_KEYS
+            assert block["canonical"][s]["chance"] == 0.5
+    push = metrics["valid_labels"]["effects"]["per_label"]["push"]
+    assert push["auroc"] > 0.95 and push["p_value"] == 0.1  # 9 permutations: p >= 1/10
+    assert (
+        metrics["paper_protocol"]["valid_labels"]["effects"]["per_label"]["push"]["p_value"] is None
+    )
+    assert metrics["valid_labels"]["actions"]["macro_auroc"] < 0.7
+    assert metrics["canonical"]["effects"]["random_forest"] > 0.9
+    card = (out / "README.md").read_text()
+    assert "simulated crowd" in card and "Table III" in card
+
+
+def test_same_lake_and_seed_give_the_same_metrics_bytes(trained, tmp_path):
+    lake, out = trained
+    again, other = tmp_path / "again", tmp_path / "other"
+    args = ["train", "--lake", str(lake), "--labels", "2", "--permutations", "9"]
+    assert main([*args, "--out", str(again)]) == 0
+    assert (again / "metrics.json").read_bytes() == (out / "metrics.json").read_bytes()
+    assert main([*args, "--out", str(other), "--seed", "1"]) == 0
+    assert (other / "metrics.json").read_bytes() != (out / "metrics.json").read_bytes()
+    # re-running onto an existing model folder replaces it whole
+    assert main([*args, "--out", str(again)]) == 0
+    assert not list(tmp_path.glob(".again*"))
+
+
+def test_predict_gives_calibrated_probabilities_and_l_best(trained, capsys):
+    lake, out = trained
+    capsys.readouterr()
+    pushed = "0,0,0,0,0,0"
+    assert main(["predict", "--model", str(out), "--action", pushed,
+                 "--effect", "0.2,0,0,0,0,0,1", "--format", "json"]) == 0  # fmt: skip
+    result = json.loads(capsys.readouterr().out)
+    assert result["best"] == "push"
+    assert result["probabilities"]["push"] > 0.8 > result["probabilities"]["nothing"]
+    still = predict_labels(out, np.zeros(6), [-0.2, 0, 0, 0, 0, 0, 1])
+    assert still["best"] == "nothing" and still["probabilities"]["push"] < 0.2
+    assert set(still) >= {"probabilities", "best"}
+    assert main(["predict", "--model", str(out), "--episode", "ep0000", "--lake", str(lake)]) == 0
+    text = capsys.readouterr().out
+    assert "<- l_best" in text and "push" in text and "nothing" in text
+
+
+def test_loading_refuses_an_untrusted_type(trained, tmp_path):
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import FunctionTransformer
+    from sklearn.svm import SVC
+
+    path = tmp_path / "evil.skops"
+    persist.save(make_pipeline(FunctionTransformer(_not_a_model_type), SVC()), path)
+    with pytest.raises(
+        AffordlakeError, match="refusing to load untrusted types .*_not_a_model_type"
+    ):
+        persist.load(path)
+    model_dir = tmp_path / "model"
+    shutil.copytree(trained[1], model_dir)
+    shutil.copy(path, model_dir / "valid_effects.skops")
+    with pytest.raises(AffordlakeError, match="untrusted"):
+        load_model(model_dir)
+    assert sorted(load_model(trained[1]).labels) == ["nothing", "push"]
+
+
+def _not_a_model_type(x):
+    return x
+
+
+def test_bad_input_gives_one_clear_error_each(trained, tmp_path, capsys):
+    lake, out = trained
+    empty = make_lake(tmp_path / "empty", [], labels=["nothing", "push"]).root
+    assert "training_set has no rows" in _error(capsys, ["train", "--lake", str(empty),
+                                                         "--out", str(tmp_path / "m0")])  # fmt: skip
+    small = rule_lake(tmp_path / "small", episodes=5).root
+    assert "lake too small" in _error(capsys, ["train", "--lake", str(small), "--out",
+                                               str(tmp_path / "m1")])  # fmt: skip
+    line = _error(capsys, ["train", "--lake", str(lake), "--out", str(tmp_path / "m2"),
+                           "--labels", "3", "--permutations", "0"])  # fmt: skip
+    assert "'tip' has no positive responses" in line
+    assert not (tmp_path / "m2").exists() and not list(tmp_path.glob(".m2*"))
+    other = rule_lake(
+        tmp_path / "other", episodes=20, vocabulary=("nothing", "push", "tip", "hit")
+    ).root
+    line = _error(
+        capsys, ["predict", "--model", str(out), "--episode", "ep0000", "--lake", str(other)]
+    )
+    assert "vocabulary" in line and "retrain" in line
+    assert "no such episode" in _error(capsys, ["predict", "--model", str(out), "--episode", "nope",
+                                                "--lake", str(lake)])  # fmt: skip
+    assert "expected 7" in _error(capsys, ["predict", "--model", str(out), "--action",
+                                           "0,0,0,0,0,0", "--effect", "1,2"])  # fmt: skip
+    line = _error(capsys, ["select-action", "--model", str(out), "--lake", str(lake),
+                           "--object", "025_mug", "--label", "catch"])  # fmt: skip
+    assert "'catch': not modelled" in line
+    line = _error(capsys, ["select-action", "--model", str(out), "--lake", str(lake),
+                           "--object", "999_nothing", "--label", "push"])  # fmt: skip
+    assert "'999_nothing': no episodes of it" in line and "025_mug" in line

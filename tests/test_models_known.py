@@ -1,0 +1,96 @@
+"""Labeling functions where the answer is known: threshold labels, random labels, folds and leaks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from models_helpers import rule_lake
+
+from affordlake.models.estimators import SVMParams, exact_svm, standardized_svm
+from affordlake.models.features import load_training
+from affordlake.models.validation import label_cv, make_splits, permutation_p
+
+SVM = SVMParams()
+
+
+def _auroc(data, feature_set: str, grouped: bool = True, seed: int = 0) -> float:
+    y = data.y("push")
+    splits = make_splits(y, data.episode_ids, 4, seed, grouped)
+    return label_cv(exact_svm(SVM), data.X(feature_set), y, splits).auroc
+
+
+def test_a_threshold_of_one_effect_is_learned_from_effects_and_not_from_actions(tmp_path):
+    data = load_training(rule_lake(tmp_path / "lake").root)
+    assert data.n_rows == 120 and data.vocabulary == ["nothing", "push", "tip"]
+    assert _auroc(data, "effects") > 0.95
+    assert _auroc(data, "combined") > 0.95
+    assert abs(_auroc(data, "actions") - 0.5) < 0.12
+
+
+def test_shuffled_labels_give_chance_and_a_large_p_value(tmp_path):
+    data = load_training(rule_lake(tmp_path / "lake", "shuffled").root)
+    assert abs(_auroc(data, "effects") - 0.5) < 0.12
+    y = data.y("push")
+    splits = make_splits(y, data.episode_ids, 4, 0)
+    p = permutation_p(exact_svm(SVM), data.X("effects"), y, splits, 19, 0)
+    assert p > 0.1
+    threshold = load_training(rule_lake(tmp_path / "t").root)
+    y = threshold.y("push")
+    splits = make_splits(y, threshold.episode_ids, 4, 0)
+    # 19 permutations: the smallest p-value is 1 / 20
+    assert permutation_p(exact_svm(SVM), threshold.X("effects"), y, splits, 19, 0) == 0.05
+
+
+def test_random_labels_with_repeated_responses_stay_at_chance_when_grouped(tmp_path):
+    # 400 independent episodes: the AUROC of a chance classifier has sd ~0.03
+    data = load_training(
+        rule_lake(tmp_path / "lake", "random", episodes=400, responses_per_episode=3).root
+    )
+    assert data.n_rows == 1200
+    grouped = _auroc(data, "combined")
+    ungrouped = _auroc(data, "combined", grouped=False)
+    assert abs(grouped - 0.5) < 0.1
+    # Ungrouped folds hold copies of each test answer in training: the leak grouping prevents.
+    assert ungrouped > grouped + 0.1
+
+
+def test_grouped_folds_keep_each_episode_in_one_fold_and_follow_the_seed(tmp_path):
+    data = load_training(rule_lake(tmp_path / "lake", "random", responses_per_episode=3).root)
+    y = data.y("push")
+    splits = make_splits(y, data.episode_ids, 4, 7)
+    seen = []
+    for train, test in splits:
+        assert not set(data.episode_ids[train]) & set(data.episode_ids[test])
+        seen += test.tolist()
+    assert sorted(seen) == list(range(data.n_rows))
+    same = make_splits(y, data.episode_ids, 4, 7)
+    other = make_splits(y, data.episode_ids, 4, 8)
+    assert all(np.array_equal(a[1], b[1]) for a, b in zip(splits, same, strict=True))
+    assert not all(np.array_equal(a[1], b[1]) for a, b in zip(splits, other, strict=True))
+
+
+def test_no_fitted_step_sees_its_test_fold(tmp_path):
+    """The standardised option's scaler and gamma search are fitted per training fold."""
+    data = load_training(rule_lake(tmp_path / "lake", episodes=60).root)
+    X, y = data.X("effects"), data.y("push")
+    splits = make_splits(y, data.episode_ids, 4, 0)
+    result = label_cv(standardized_svm(SVM, 0), X, y, splits)
+    for (train, test), fitted in zip(splits, result.estimators, strict=True):
+        scaler = fitted.best_estimator_.named_steps["scale"]
+        np.testing.assert_allclose(scaler.mean_, X[train].mean(axis=0))
+        assert not np.allclose(scaler.mean_, X.mean(axis=0))
+        assert fitted.best_estimator_.named_steps["svc"].shape_fit_[0] == len(train)
+    exact = label_cv(exact_svm(SVM), X, y, splits)
+    for (train, _), fitted in zip(splits, exact.estimators, strict=True):
+        assert fitted.shape_fit_[0] == len(train)
+    # every out-of-fold score comes from the fold model that did not see the row
+    for (train, test), fitted in zip(splits, exact.estimators, strict=True):
+        np.testing.assert_allclose(exact.scores[test], fitted.decision_function(X[test]))
+
+
+@pytest.mark.parametrize("rule", ["threshold"])
+def test_the_training_hash_follows_the_rows(tmp_path, rule):
+    a = load_training(rule_lake(tmp_path / "a", rule).root)
+    b = load_training(rule_lake(tmp_path / "b", rule).root)
+    c = load_training(rule_lake(tmp_path / "c", rule, seed=1).root)
+    assert a.rows_sha256() == b.rows_sha256() != c.rows_sha256()
