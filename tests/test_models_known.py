@@ -75,7 +75,7 @@ def test_no_fitted_step_sees_its_test_fold(tmp_path):
     X, y = data.X("effects"), data.y("push")
     splits = make_splits(y, data.episode_ids, 4, 0)
     result = label_cv(standardized_svm(SVM, 0), X, y, splits)
-    for (train, test), fitted in zip(splits, result.estimators, strict=True):
+    for (train, _), fitted in zip(splits, result.estimators, strict=True):
         scaler = fitted.best_estimator_.named_steps["scale"]
         np.testing.assert_allclose(scaler.mean_, X[train].mean(axis=0))
         assert not np.allclose(scaler.mean_, X.mean(axis=0))
@@ -84,7 +84,7 @@ def test_no_fitted_step_sees_its_test_fold(tmp_path):
     for (train, _), fitted in zip(splits, exact.estimators, strict=True):
         assert fitted.shape_fit_[0] == len(train)
     # every out-of-fold score comes from the fold model that did not see the row
-    for (train, test), fitted in zip(splits, exact.estimators, strict=True):
+    for (_, test), fitted in zip(splits, exact.estimators, strict=True):
         np.testing.assert_allclose(exact.scores[test], fitted.decision_function(X[test]))
 
 
