@@ -103,7 +103,9 @@ def choose_forward(
     """Fit each candidate on 80% of the episodes, keep the lowest held-out RMSE, refit on all."""
     X = forward_inputs(objects, actions)
     y = np.asarray(effects, float)
-    strat = objects if min(np.unique(objects, return_counts=True)[1]) >= 2 else None
+    _, counts = np.unique(objects, return_counts=True)
+    # stratify by object where every object can have a held-out episode
+    strat = objects if counts.min() >= 2 and np.ceil(0.2 * len(y)) >= len(counts) else None
     tr, te = train_test_split(np.arange(len(y)), test_size=0.2, random_state=seed, stratify=strat)
     errors = {}
     for kind in CANDIDATES:

@@ -1,0 +1,134 @@
+"""Models on real simulated episodes: select-action with --verify in PyBullet, and the report.
+
+A copy of the session's ``sim_lake`` (9 objects x 2 episodes, real MCAPs) is
+ingested, labelled by the simulated crowd and trained on once per module.
+The report is opened in Debian's headless chromium (Playwright), served by a
+loopback HTTP server the test starts: every figure must have decoded, the
+banner must show, and the page must ask for nothing else.
+"""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import json
+import shutil
+import threading
+from pathlib import Path
+
+import pytest
+
+from affordlake.cli import main
+
+CHROMIUM = shutil.which("chromium")
+CHROMIUM_ARGS = [  # ../shared/notes/browser-tests.md: quiet and offline
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+@pytest.fixture(scope="module")
+def labelled(sim_lake, tmp_path_factory) -> tuple[Path, Path]:
+    from affordlake.ingest.episodes import ingest_episodes
+    from affordlake.survey.crowd import simulate_crowd
+
+    root = tmp_path_factory.mktemp("models_sim")
+    lake = root / "lake"
+    shutil.copytree(sim_lake, lake)
+    ingest_episodes(lake)
+    simulate_crowd(lake, responses=90, seed=0)
+    model = root / "model"
+    assert main(["train", "--lake", str(lake), "--out", str(model), "--labels", "2",
+                 "--permutations", "0"]) == 0  # fmt: skip
+    return lake, model
+
+
+def test_select_action_verifies_in_pybullet_against_the_base_rate(labelled, capsys):
+    lake, model = labelled
+    label = json.loads((model / "model.json").read_text())["labels"][0]
+    capsys.readouterr()
+    argv = ["select-action", "--model", str(model), "--lake", str(lake), "--object", "025_mug",
+            "--label", label, "--n", "2", "--verify", "--trials", "2", "--format", "json"]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out)
+    fwd = result["forward_model"]
+    assert fwd["chosen"] in fwd["held_out_rmse"] and fwd["episodes"] == 18
+    assert fwd["held_out_rmse"][fwd["chosen"]] == min(fwd["held_out_rmse"].values())
+    assert len(result["actions"]) == 2
+    for a in result["actions"]:
+        assert len(a["action"]) == 6 and len(a["predicted_effect"]) == 7
+        assert 0 <= a["probability"] <= 1
+        assert -0.15 - 1e-9 <= a["action"][0] <= 0.05 + 1e-9  # inside the start cube
+    v = result["verify"]
+    assert v["episodes"] + v["could_not_start"] == 4 and v["episodes"] >= 1
+    assert 0 <= v["success_crowd"] <= 1 and 0 <= v["success_effect_classifier"] <= 1
+    assert v["base_rate"]["episodes"] == 2 and v["base_rate"]["crowd"] is not None
+    assert main(argv) == 0  # the same seed, the same choice
+    assert json.loads(capsys.readouterr().out) == result
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args) -> None:
+        pass
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
+def test_report_opens_in_chromium_with_every_figure_rendered(labelled, tmp_path, capsys):
+    from playwright.sync_api import sync_playwright
+
+    from affordlake.models.report import FIGURES
+
+    lake, model = labelled
+    out = tmp_path / "report"
+    assert main(["report", "--lake", str(lake), "--model", str(model), "--out", str(out)]) == 0
+    assert str(out / "report.html") in capsys.readouterr().out
+    md = (out / "report.md").read_text()
+    assert "simulated crowd" in md and "Table III" in md and "(paper)" in md
+    for stem, _ in FIGURES:
+        assert f"figures/{stem}.png" in md and (out / "figures" / f"{stem}.png").stat().st_size
+    page_html = (out / "report.html").read_text()
+    assert "http://" not in page_html and "https://" not in page_html
+
+    handler = functools.partial(_Quiet, directory=str(out))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    requests: list[str] = []
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            try:
+                page = browser.new_page(viewport={"width": 1280, "height": 900})
+                page.on("request", lambda r: requests.append(r.url))
+                page.goto(f"http://127.0.0.1:{server.server_port}/report.html")
+                page.wait_for_load_state("load")
+                figures = page.evaluate(
+                    """[...document.querySelectorAll('figure')].map(f => {
+                        const img = f.querySelector('img');
+                        return {name: f.dataset.figure, ok: img.complete,
+                                w: img.naturalWidth, h: img.naturalHeight};
+                    })"""
+                )
+                assert [f["name"] for f in figures] == [stem for stem, _ in FIGURES]
+                for f in figures:
+                    assert f["ok"] and f["w"] > 300 and f["h"] > 200, f
+                assert page.is_visible("#simulated-banner")
+                shot = tmp_path / "report.png"
+                page.screenshot(path=str(shot), full_page=True)
+            finally:
+                browser.close()
+    finally:
+        server.shutdown()
+    from PIL import Image
+
+    image = Image.open(shot).convert("L")
+    assert image.height > 3000  # tables and six figures, one under another
+    assert len(set(image.resize((64, 256)).getdata())) > 20  # drawn, not blank
+    # the page itself and inline data: nothing else was requested
+    assert [u for u in requests if not u.startswith("data:")] == [
+        f"http://127.0.0.1:{server.server_port}/report.html"
+    ]
