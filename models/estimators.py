@@ -92,10 +92,12 @@ def calibrated(estimator: ClassifierMixin, cv) -> CalibratedClassifierCV:
     return CalibratedClassifierCV(estimator, method="sigmoid", cv=cv, ensemble=False)
 
 
-def canonical_model(name: str, params: SVMParams, random_state: int) -> ClassifierMixin:
-    """One of Table III's predictors."""
+def canonical_model(
+    name: str, params: SVMParams, random_state: int, n_rows: int = 0
+) -> ClassifierMixin:
+    """One of Table III's predictors (the SVM approximated above ``nystroem_above`` rows)."""
     if name == "svm":
-        return SVC(kernel="rbf", gamma=params.gamma, C=params.C)
+        return label_svm(params, n_rows, random_state)
     if name == "nearest_neighbor":
         return KNeighborsClassifier(n_neighbors=1)
     if name == "random_forest":

@@ -204,7 +204,9 @@ def _canonical_metrics(
         X = data.X(name)[rows]
         scores = {
             model: round(
-                canonical_accuracy(canonical_model(model, params.svm, params.seed), X, y, splits),
+                canonical_accuracy(
+                    canonical_model(model, params.svm, params.seed, len(y)), X, y, splits
+                ),
                 DIGITS,
             )
             for model in CANONICAL_MODELS
@@ -245,7 +247,7 @@ def fit_final(data: TrainingData, labels: list[str], canonical: list[str], param
         rows = np.isin(data.canonical, canonical)
         y = data.canonical[rows].astype(str)
         canon[name] = {
-            model: canonical_model(model, params.svm, params.seed).fit(X[rows], y)
+            model: canonical_model(model, params.svm, params.seed, len(y)).fit(X[rows], y)
             for model in CANONICAL_MODELS
         }
     return valid, canon

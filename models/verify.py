@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import zlib
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -151,28 +152,30 @@ def verify_actions(
     }
 
 
-def base_rates(
-    lake: Lake, model, object_id: str, label: str, seed: int, round_object: bool
-) -> dict:
-    """The label's rate on the lake's random-action episodes of the object, by both judges."""
+@lru_cache(maxsize=32)
+def _object_episodes(root: str, object_id: str) -> tuple[np.ndarray, list]:
+    """(effects, cues) of the lake's episodes of one object, read once per process."""
     from affordlake.models.features import EFFECT_FEATURES
     from affordlake.survey.perception import episode_cues
     from affordlake.tables import read_table
 
-    table = read_table(lake, "episodes", ["episode_id", "object_id", "mcap_path", *EFFECT_FEATURES])
+    table = read_table(Lake(Path(root)), "episodes", ["object_id", "mcap_path", *EFFECT_FEATURES])
     rows = [r for r in table.to_pylist() if r["object_id"] == object_id]
-    effects = np.array([[r[c] for c in EFFECT_FEATURES] for r in rows], float)
+    effects = np.array([[r[c] for c in EFFECT_FEATURES] for r in rows], float).reshape(-1, 7)
+    paths = [Path(root) / r["mcap_path"] for r in rows]
+    return effects, [episode_cues(p) for p in paths if p.is_file()]
+
+
+def base_rates(
+    lake: Lake, model, object_id: str, label: str, seed: int, round_object: bool
+) -> dict:
+    """The label's rate on the lake's random-action episodes of the object, by both judges."""
+    effects, cues = _object_episodes(str(lake.root), object_id)
     p = model.probabilities(np.zeros(6), effects, "effects")[label]
     panel = crowd_panel(seed)
-    crowd = [
-        crowd_judges(
-            episode_cues(Path(lake.root) / r["mcap_path"]), label, panel, seed, round_object
-        )
-        for r in rows
-        if (Path(lake.root) / r["mcap_path"]).is_file()
-    ]
+    crowd = [crowd_judges(c, label, panel, seed, round_object) for c in cues]
     return {
-        "episodes": len(rows),
+        "episodes": len(effects),
         "effect_classifier": float(np.mean(p >= model.threshold(label, "effects"))),
         "crowd": float(np.mean(crowd)) if crowd else None,
     }

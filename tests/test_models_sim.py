@@ -127,7 +127,7 @@ def test_report_opens_in_chromium_with_every_figure_rendered(labelled, tmp_path,
 
     image = Image.open(shot).convert("L")
     assert image.height > 3000  # tables and six figures, one under another
-    assert len(set(image.resize((64, 256)).getdata())) > 20  # drawn, not blank
+    assert sum(1 for n in image.histogram() if n) > 20  # drawn, not blank
     # the page itself and inline data: nothing else was requested
     assert [u for u in requests if not u.startswith("data:")] == [
         f"http://127.0.0.1:{server.server_port}/report.html"
