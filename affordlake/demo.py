@@ -72,13 +72,34 @@ def run(args: argparse.Namespace) -> int:
     print(format_report(agreement_report(lake, out=reports / "agreement.csv"), per_episode=False))
     print(f"per-episode majority vote and Dawid-Skene: {reports / 'agreement.csv'}")
 
+    console.rule("6. labeling functions (models/: Fig. 9, Table III)")
+    model_dir, report_html = _train_and_report(lake, args.seed)
+
     first = sorted(lake.glob("episodes/*/*.mcap"))[0]
     console.rule("where things are")
     print(f"lake:     {lake}/  (tables/, episodes/, videos/, meta/info.json)")
     print(f"reports:  {reports}/  (every query as CSV, Figs. 5-8 as PNG and SVG)")
     print(f"an episode in Rerun:  .venv/bin/rerun {first}")
     print(f'ad-hoc SQL:           .venv/bin/affordlake sql --lake {lake} "SELECT * FROM episodes"')
+    print(f"model:    {model_dir}/  (skops models, model.json, metrics.json, README.md)")
+    print(f"report:   {report_html}")
     return 1 if batch.failed else 0
+
+
+def _train_and_report(lake: Path, seed: int) -> tuple[Path, Path]:
+    """`affordlake train` then `affordlake report` on the demo lake (steps 6 and 7)."""
+    from affordlake.models.report import write_report
+    from affordlake.models.train import TrainParams, train
+
+    model_dir = lake / "model"
+    result = train(lake, model_dir, TrainParams(seed=seed))
+    for name, entry in result.metrics["valid_labels"].items():
+        print(
+            f"{name:8s} macro AUROC {entry['macro_auroc']:.3f} (paper: effects 0.87, actions 0.65)"
+        )
+    html, _ = write_report(lake, model_dir, lake / "reports" / "results")
+    print(f"results report: {html}")
+    return model_dir, html
 
 
 def _print_queries(lake: Path, reports: Path) -> None:

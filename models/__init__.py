@@ -1,1 +1,1 @@
-"""Labeling-function models trained from the lake (scikit-learn estimators); none yet."""
+"""Labeling functions trained from the lake (scikit-learn), action selection, results report."""

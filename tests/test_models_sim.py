@@ -100,7 +100,9 @@ def test_report_opens_in_chromium_with_every_figure_rendered(labelled, tmp_path,
     requests: list[str] = []
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            browser = pw.chromium.launch(
+                executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+            )
             try:
                 page = browser.new_page(viewport={"width": 1280, "height": 900})
                 page.on("request", lambda r: requests.append(r.url))
