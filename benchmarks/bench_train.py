@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.base import clone
 from sklearn.metrics import roc_auc_score
+from threadpoolctl import threadpool_limits
 
 from affordlake.models.estimators import SVMParams, approximate_svm, exact_svm
 from affordlake.models.features import load_training
@@ -36,15 +37,20 @@ from affordlake.models.validation import make_splits
 
 
 def oof(estimator, X, y, splits) -> tuple[float, float]:
-    """(pooled out-of-fold AUROC, seconds spent in fit)."""
+    """(pooled out-of-fold AUROC, CPU seconds spent in fit).
+
+    One BLAS thread and process CPU time: on a machine shared with other jobs,
+    wall time measures the neighbours; both estimators get the same single core.
+    """
     scores = np.empty(len(y))
     fit_s = 0.0
-    for tr, te in splits:
-        model = clone(estimator)
-        t = time.perf_counter()
-        model.fit(X[tr], y[tr])
-        fit_s += time.perf_counter() - t
-        scores[te] = model.decision_function(X[te])
+    with threadpool_limits(1):
+        for tr, te in splits:
+            model = clone(estimator)
+            t = time.process_time()
+            model.fit(X[tr], y[tr])
+            fit_s += time.process_time() - t
+            scores[te] = model.decision_function(X[te])
     return float(roc_auc_score(y, scores)), fit_s
 
 
@@ -57,7 +63,7 @@ def part1(lake: Path, responses: int, k: int) -> bool:
     params = SVMParams()
     print(f"{n} responses on {len(set(groups))} episodes, combined features (13), 4 grouped folds")
     print(f"{'label':8s} {'n+':>6s} {'exact AUROC':>11s} {'approx':>7s} {'diff':>7s}"
-          f" {'exact fit s':>11s} {'approx s':>8s} {'ratio':>6s}")  # fmt: skip
+          f" {'exact cpu s':>11s} {'approx s':>8s} {'ratio':>6s}")  # fmt: skip
     ok = True
     for label in labels:
         y = data.y(label)[:n]
