@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "affordlake.queries.commands",  # query, plot, sql
     "affordlake.lake_commands",  # lake snapshots|compact|migrate
     "affordlake.release.commands",  # release
+    "affordlake.models.commands",  # train, predict, select-action, report
     "affordlake.demo",  # demo
 )
 

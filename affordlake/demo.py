@@ -76,7 +76,10 @@ def run(args: argparse.Namespace) -> int:
     print(format_report(agreement_report(lake, out=reports / "agreement.csv"), per_episode=False))
     print(f"per-episode majority vote and Dawid-Skene: {reports / 'agreement.csv'}")
 
-    console.rule("6. a dataset release of the lake (BagIt + Hugging Face + Croissant), verified")
+    console.rule("6. labeling functions (models/: Fig. 9, Table III)")
+    model_dir, report_html = _train_and_report(lake, args.seed)
+
+    console.rule("7. a dataset release of the lake (BagIt + Hugging Face + Croissant), verified")
     release = _release(lake)
 
     first = Lake(lake).episode_files()[0]
@@ -87,10 +90,28 @@ def run(args: argparse.Namespace) -> int:
     print(f"release:  {release}/  (verify: .venv/bin/affordlake release verify {release})")
     print(
         f"view one with its arm, object and labels:  .venv/bin/affordlake view {first.stem}"
-        f" --lake {release}"
+        f" --lake {release} --model {model_dir}"
     )
     print(f'ad-hoc SQL:           .venv/bin/affordlake sql --lake {lake} "SELECT * FROM episodes"')
+    print(f"model:    {model_dir}/  (skops models, model.json, metrics.json, README.md)")
+    print(f"report:   {report_html}")
     return 1 if batch.failed else 0
+
+
+def _train_and_report(lake: Path, seed: int) -> tuple[Path, Path]:
+    """`affordlake train` then `affordlake report` on the demo lake (steps 6 and 7)."""
+    from affordlake.models.report import write_report
+    from affordlake.models.train import TrainParams, train
+
+    model_dir = lake / "model"
+    result = train(lake, model_dir, TrainParams(seed=seed))
+    for name, entry in result.metrics["valid_labels"].items():
+        print(
+            f"{name:8s} macro AUROC {entry['macro_auroc']:.3f} (paper: effects 0.87, actions 0.65)"
+        )
+    html, _ = write_report(lake, model_dir, lake / "reports" / "results")
+    print(f"results report: {html}")
+    return model_dir, html
 
 
 def _release(lake: Path) -> Path:
