@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from affordlake.ingest.interchange import REQUIRED
+from affordlake.schemas.interchange import REQUIRED
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES
 
