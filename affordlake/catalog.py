@@ -147,7 +147,6 @@ _lock = threading.RLock()
 _engine: duckdb.DuckDBPyConnection | None = None
 _loaded: set[str] = set()
 _attached: dict[str, tuple[str, object]] = {}  # catalog key -> (alias, identity)
-_targets: dict[str, str] = {}  # catalog key -> its SQLite file (for _detach_deleted)
 
 
 def engine() -> duckdb.DuckDBPyConnection:
@@ -238,22 +237,6 @@ def old_store_error(lake: Lake) -> AffordlakeError:
     )
 
 
-def _detach_deleted(con: duckdb.DuckDBPyConnection) -> None:
-    """Forget SQLite catalogs whose file is gone (a lake deleted while this process ran).
-
-    The engine is process-wide; a stale attachment would make every later query
-    that touches all attached catalogs (``duckdb_functions()``) fail.
-    """
-    for key, (alias, identity) in list(_attached.items()):
-        if identity is None:
-            continue
-        target = _targets.get(key)
-        if target is not None and not Path(target).exists():
-            with contextlib.suppress(duckdb.Error):
-                con.execute(f"DETACH {alias}")
-            del _attached[key]
-
-
 def attach(lake: Lake, *, create: bool, migrating: bool = False) -> str | None:
     """The alias of the lake's catalog in ``engine()``; None when it has none and not ``create``.
 
@@ -266,7 +249,6 @@ def attach(lake: Lake, *, create: bool, migrating: bool = False) -> str | None:
         raise old_store_error(lake)
     with _lock:
         con = engine()
-        _detach_deleted(con)
         if catalog.kind == "sqlite":
             exists = Path(catalog.target).exists()
             if not exists and not create:
@@ -313,7 +295,6 @@ def attach(lake: Lake, *, create: bool, migrating: bool = False) -> str | None:
             for option, value in PARQUET_OPTIONS.items():
                 con.execute(f"CALL {alias}.set_option('{option}', {value!r})")
         _attached[catalog.key] = (alias, _identity(catalog))
-        _targets[catalog.key] = str(catalog.target)
         return alias
 
 

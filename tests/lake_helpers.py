@@ -11,8 +11,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from affordlake.schemas.interchange import REQUIRED
 from affordlake.lake import Lake
+from affordlake.schemas.interchange import REQUIRED
 from affordlake.schemas.tables import TABLES
 
 
