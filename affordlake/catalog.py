@@ -147,6 +147,7 @@ _lock = threading.RLock()
 _engine: duckdb.DuckDBPyConnection | None = None
 _loaded: set[str] = set()
 _attached: dict[str, tuple[str, object]] = {}  # catalog key -> (alias, identity)
+_targets: dict[str, str] = {}  # catalog key -> SQLite file
 
 
 def engine() -> duckdb.DuckDBPyConnection:
@@ -167,11 +168,31 @@ def _identity(catalog: Catalog) -> object:
     if catalog.kind != "sqlite":
         return None
     st = os.stat(catalog.target)
-    return (st.st_dev, st.st_ino)
+    # inode numbers are reused (tmpfs): the catalog's creation time tells two files apart
+    con = sqlite3.connect(f"file:{catalog.target}?mode=ro", uri=True)
+    try:
+        born = con.execute(
+            "SELECT min(snapshot_time) FROM ducklake_snapshot WHERE snapshot_id = 0"
+        ).fetchone()
+    except sqlite3.Error:
+        born = None
+    finally:
+        con.close()
+    return (st.st_dev, st.st_ino, born)
 
 
 def _sql_string(value: str) -> str:
     return "'" + value.replace("'", "''") + "'"
+
+
+def _detach_gone(con: duckdb.DuckDBPyConnection) -> None:
+    """Detach lakes whose SQLite catalog was deleted: DuckDB would fail every query on them."""
+    for key, (alias, _) in list(_attached.items()):
+        target = _targets.get(key)
+        if target is not None and not Path(target).exists():
+            with contextlib.suppress(duckdb.Error):
+                con.execute(f"DETACH {alias}")
+            del _attached[key]
 
 
 def _check_sqlite_catalog(lake: Lake, catalog: Catalog) -> None:
@@ -249,14 +270,14 @@ def attach(lake: Lake, *, create: bool, migrating: bool = False) -> str | None:
         raise old_store_error(lake)
     with _lock:
         con = engine()
-        if catalog.kind == "sqlite":
-            exists = Path(catalog.target).exists()
-            if not exists and not create:
-                return None
+        _detach_gone(con)
+        exists = catalog.kind != "sqlite" or Path(catalog.target).exists()
+        if not exists and not create:
+            return None
         known = _attached.get(catalog.key)
         if known is not None:
             alias, identity = known
-            if identity == _identity(catalog):
+            if exists and identity == _identity(catalog):
                 return alias
             with contextlib.suppress(duckdb.Error):
                 con.execute(f"DETACH {alias}")
@@ -295,6 +316,8 @@ def attach(lake: Lake, *, create: bool, migrating: bool = False) -> str | None:
             for option, value in PARQUET_OPTIONS.items():
                 con.execute(f"CALL {alias}.set_option('{option}', {value!r})")
         _attached[catalog.key] = (alias, _identity(catalog))
+        if catalog.kind == "sqlite":
+            _targets[catalog.key] = catalog.target
         return alias
 
 
