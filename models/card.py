@@ -103,7 +103,7 @@ after Sections III-D, V-C and V-D of the paper.
   feature set: actions (6), effects (7), combined (13); calibrated to probabilities
   (sigmoid on out-of-fold decision values, `CalibratedClassifierCV(ensemble=False)`).
   Estimator: `{info["estimator"]}` (exact SVC up to {svm["nystroem_above"]} rows, then
-  Nystroem with {svm["nystroem_components"]} components + linear SVM).
+  Nystroem with {svm["nystroem_components"]} components + ridge classifier).
 - Canonical-label predictors over the top {len(info["canonical_labels"])} canonical labels:
   multiclass RBF SVM, 1-nearest neighbour, random forest (10 trees, depth 5).
 - Modelled labels: {", ".join(info["labels"])}.

@@ -5,7 +5,7 @@ C = 1, on the features' own units (metres, quaternion components): gamma = 2
 is a length scale of about 0.5 in those units, so the features are not
 scaled. Above ``NYSTROEM_ABOVE`` training rows the exact SVC (O(n^2)-O(n^3)
 to fit) is replaced by the same kernel approximated with ``Nystroem`` and a
-linear SVM (``benchmarks/bench_train.py`` measures the trade).
+ridge classifier (``benchmarks/bench_train.py`` measures the trade).
 
 Canonical labels (Table III): multiclass RBF SVM, 1-nearest neighbour and a
 random forest of 10 trees of depth 5, against the most-common baseline.
@@ -20,11 +20,12 @@ from sklearn.calibration import CalibratedClassifierCV
 from sklearn.dummy import DummyClassifier
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.kernel_approximation import Nystroem
+from sklearn.linear_model import RidgeClassifier
 from sklearn.model_selection import GridSearchCV, StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
-from sklearn.svm import SVC, LinearSVC
+from sklearn.svm import SVC
 
 # Exact SVC fits in about a second at 5,000 rows (13 features, 2 cores); the
 # approximation is used from there on (see docs/models.md).
@@ -41,7 +42,8 @@ class SVMParams:
     gamma: float = 2.0
     C: float = 1.0
     nystroem_above: int = NYSTROEM_ABOVE
-    nystroem_components: int = 300
+    nystroem_components: int = 200
+    ridge_alpha: float = 1.0  # the approximation's linear classifier (least squares)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -59,7 +61,12 @@ def exact_svm(params: SVMParams) -> SVC:
 
 
 def approximate_svm(params: SVMParams, random_state: int) -> Pipeline:
-    """The same RBF kernel through a Nystroem feature map, then a linear SVM."""
+    """The same RBF kernel through a Nystroem feature map, then a linear classifier.
+
+    A ridge classifier (one linear solve) rather than LinearSVC: at 20,000
+    responses LinearSVC's iterations cost as much as the exact SVC, the ridge
+    solve 30x less at the same AUROC (benchmarks/bench_train.py).
+    """
     return make_pipeline(
         Nystroem(
             kernel="rbf",
@@ -67,7 +74,7 @@ def approximate_svm(params: SVMParams, random_state: int) -> Pipeline:
             n_components=params.nystroem_components,
             random_state=random_state,
         ),
-        LinearSVC(C=params.C, random_state=random_state),
+        RidgeClassifier(alpha=params.ridge_alpha),
     )
 
 
