@@ -41,6 +41,13 @@ def main() -> int:
     parser.add_argument("--model", type=Path, help="a trained model of the lake (else trained)")
     parser.add_argument("--labels", type=int, default=11, help="labels to train when no --model")
     parser.add_argument("--objects", type=int, default=1, help="objects per label")
+    parser.add_argument(
+        "--pick",
+        choices=("most", "least"),
+        default="most",
+        help="per label, the objects where it is most common, or least common with base >= 2%%",
+    )
+    parser.add_argument("--only", help="comma-separated labels (default: all that qualify)")
     parser.add_argument("--n", type=int, default=5)
     parser.add_argument("--trials", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
@@ -77,9 +84,16 @@ def main() -> int:
     }
     print(f"base rates of every (label, object) in {time.perf_counter() - t:.0f} s")
     chosen = []
+    only = set(args.only.split(",")) if args.only else None
     for label in model.labels:
         ranked = sorted(objects, key=lambda o: -(rates[(label, o)]["crowd"] or 0))
+        if only is not None and label not in only:
+            continue
         if label in ALWAYS or (rates[(label, ranked[0])]["crowd"] or 0) >= MIN_BASE:
+            if args.pick == "least":
+                ranked = [o for o in ranked if (rates[(label, o)]["crowd"] or 0) >= MIN_BASE][
+                    ::-1
+                ] or ranked
             chosen += [(label, o) for o in ranked[: args.objects]]
     print(f"{'label':8s} {'object':22s} {'base crowd':>10s} {'chosen':>7s} {'lift':>6s}"
           f" {'base eff':>8s} {'chosen':>7s} {'lift':>6s} {'episodes':>8s} {'s':>5s}")  # fmt: skip

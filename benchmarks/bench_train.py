@@ -74,7 +74,7 @@ def part1(lake: Path, responses: int, k: int) -> bool:
         good = abs(diff) <= 0.01 and ratio >= 10
         ok &= good
         print(f"{label:8s} {int(y.sum()):6d} {a_exact:11.4f} {a_approx:7.4f} {diff:+7.4f}"
-              f" {t_exact:11.2f} {t_approx:8.2f} {ratio:5.1f}x {'ok' if good else 'MISSED'}")  # fmt: skip
+              f" {t_exact:11.2f} {t_approx:8.2f} {ratio:5.1f}x {'ok' if good else 'MISSED' + (' (approx higher)' if diff > 0.01 else '')}")  # fmt: skip
     return ok
 
 
