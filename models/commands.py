@@ -38,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="label permutations per p-value (default 99; 999 reaches p = 0.001)",
+        help="label permutations per p-value (default 49, p >= 0.02; 999 reaches p = 0.001)",
     )
     p.set_defaults(func=_train)
 

@@ -39,9 +39,10 @@ from affordlake.models.validation import (
 )
 
 MODEL_FORMAT = 1
-# 99 permutations resolve p down to 0.01 and keep `train` on the demo lake
-# under a minute on 2 cores; 999 (p down to 0.001) cost ten times that.
-N_PERMUTATIONS = 99
+# 49 permutations resolve p down to 0.02 and keep `train` on the demo lake
+# under a minute on 2 cores (99 took ~150 CPU-s); 999 (p down to 0.001) cost
+# twenty times that: `--permutations 999`.
+N_PERMUTATIONS = 49
 DIGITS = 6
 
 
