@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -159,14 +158,32 @@ def test_text_panel_has_action_effect_responses_and_majority(labelled_lake):
     assert "## Model prediction: **push**" in with_model and "push 0.80, touch 0.30" in with_model
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("affordlake.models.predict") is not None,
-    reason="issue 8's predict_labels exists: test --model with a trained model instead",
-)
-def test_view_model_without_the_predict_module_is_a_clear_error(labelled_lake, tmp_path, capsys):
-    argv = ["view", "025_mug-s0-0000", "--lake", str(labelled_lake), "--model", str(tmp_path)]
-    assert main([*argv, "--save", str(tmp_path / "x.rrd")]) == 2
-    assert "has no affordlake.models.predict" in capsys.readouterr().err
+def test_view_model_shows_the_trained_models_prediction(labelled_lake, tmp_path, capsys):
+    """--model DIR: the text panel carries issue 8's predict_labels for the episode."""
+    from models_helpers import rule_lake
+
+    from affordlake.sim_logger.rerun_view import EpisodeSource, _episode_row, predict
+
+    # a model whose push follows the effect's dx > 0 (see models_helpers.rule_lake)
+    toy = rule_lake(tmp_path / "toy", episodes=60, responses_per_episode=2).root
+    model = tmp_path / "model"
+    assert main(["train", "--lake", str(toy), "--out", str(model), "--labels", "2",
+                 "--permutations", "9"]) == 0  # fmt: skip
+    source = EpisodeSource.open(labelled_lake)
+    pushed = []
+    for eid in ("025_mug-s0-0000", "025_mug-s0-0001", *[e[1] for e in [EPISODE]]):
+        row = _episode_row(source, eid)
+        found = predict(model, row)
+        assert set(found["probabilities"]) == {"push", "nothing"}
+        assert found["best"] == max(found["probabilities"], key=found["probabilities"].get)
+        if row["e_dx"] > 0.05:  # clearly pushed along +x: the rule says push
+            pushed.append(found)
+    for found in pushed:
+        assert found["probabilities"]["push"] > 0.5
+    rrd = tmp_path / "x.rrd"
+    argv = ["view", "025_mug-s0-0000", "--lake", str(labelled_lake), "--model", str(model)]
+    assert main([*argv, "--save", str(rrd)]) == 0
+    assert rrd.stat().st_size > 0
 
 
 def test_a_ycb_episode_uses_the_scan_or_says_it_shows_the_hull(sim_lake, ycb_sample):
