@@ -30,6 +30,7 @@ from affordlake.schemas.tables import TABLES
 from affordlake.tables import check_versions, table_versions
 
 LABEL_TYPE = "valid_label"
+_REGISTERED: set[int] = set()  # engines that have freeform_label
 SHARED_SQL = "_label_sets.sql"
 
 
@@ -110,17 +111,16 @@ def connect(
     shared = resources.files("affordlake.queries").joinpath(SHARED_SQL).read_text("utf-8")
     con.execute(_temporary(shared))
     # a Python function lives in the database, not the connection: registered once
-    with catalog.cursor() as probe:
-        known = probe.execute(
-            "SELECT count(*) FROM duckdb_functions() WHERE function_name = 'freeform_label'"
-        ).fetchone()[0]
-    if not known:
+    # (asking duckdb_functions() would visit every lake this process attached)
+    engine = catalog.engine()
+    if id(engine) not in _REGISTERED:
         with contextlib.suppress(duckdb.CatalogException):
-            catalog.engine().cursor().create_function(
+            engine.cursor().create_function(
                 "freeform_label",
                 freeform_label,
                 [duckdb.sqltype("VARCHAR")],
                 duckdb.sqltype("VARCHAR"),
                 null_handling="special",
             )
+        _REGISTERED.add(id(engine))
     return con
