@@ -195,6 +195,18 @@ def _detach_gone(con: duckdb.DuckDBPyConnection) -> None:
             del _attached[key]
 
 
+def detach_all() -> None:
+    """Detach every lake (before its PostgreSQL server goes away: DuckDB would fail
+    every later query of this process while a catalog it cannot reach is attached)."""
+    with _lock:
+        if _engine is None:
+            return
+        for alias, _ in list(_attached.values()):
+            with contextlib.suppress(duckdb.Error):
+                _engine.execute(f"DETACH {alias}")
+        _attached.clear()
+
+
 def _check_sqlite_catalog(lake: Lake, catalog: Catalog) -> None:
     try:
         con = sqlite3.connect(f"file:{catalog.target}?mode=ro", uri=True)
@@ -236,16 +248,12 @@ def _postgres_version(con: duckdb.DuckDBPyConnection, catalog: Catalog) -> str |
     alias = f"pgcheck_{catalog.key}"
     con.execute(f"ATTACH {_sql_string(catalog.target)} AS {alias} (TYPE postgres, READ_ONLY)")
     try:
-        found = con.execute(
-            "SELECT count(*) FROM duckdb_tables() WHERE database_name = ?"
-            " AND table_name = 'ducklake_metadata'",
-            [alias],
-        ).fetchone()[0]
-        if not found:
+        try:
+            row = con.execute(
+                f"SELECT value FROM {alias}.ducklake_metadata WHERE key = 'version'"
+            ).fetchone()
+        except duckdb.CatalogException:  # no DuckLake in this database yet
             return None
-        row = con.execute(
-            f"SELECT value FROM {alias}.ducklake_metadata WHERE key = 'version'"
-        ).fetchone()
         return row[0] if row else "unknown"
     finally:
         con.execute(f"DETACH {alias}")

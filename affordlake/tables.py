@@ -17,6 +17,7 @@ DuckDB (one snapshot for every table), or plain DuckDB with ``ATTACH
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import fcntl
 import json
 import re
@@ -32,6 +33,10 @@ from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES, table_schema
 
 COMMENT = re.compile(r"^schema_version=(\d+)")
+# (lake root, snapshot) an ingest's reads saw: a replace must not overwrite later commits
+_READ_AT: contextvars.ContextVar[tuple[str, int] | None] = contextvars.ContextVar(
+    "affordlake_read_at", default=None
+)
 
 
 def conform(table: str, data: pa.Table) -> pa.Table:
@@ -60,9 +65,15 @@ def lake_lock(lake: Lake, name: str = "tables") -> Iterator[None]:
     lake.meta_dir.mkdir(parents=True, exist_ok=True)
     with open(lake.meta_dir / f".{name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
+        token = None
+        if name == "ingest":  # what the ingest reads is this snapshot: commit checks it
+            with contextlib.suppress(AffordlakeError):  # an old lake: migrate's own lock
+                token = _READ_AT.set((str(lake.root), lake_state(lake)["snapshot_id"]))
         try:
             yield
         finally:
+            if token is not None:
+                _READ_AT.reset(token)
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
@@ -194,6 +205,15 @@ def _write(
     versions = table_versions(con, db)  # outside: the catalog is busy inside the transaction
     con.execute("BEGIN")
     try:
+        read_at = _READ_AT.get()
+        if replace and read_at is not None and read_at[0] == str(lake.root):
+            later = con.execute(
+                f"SELECT count(*) FROM {db}.snapshots() WHERE snapshot_id > ?", [read_at[1]]
+            ).fetchone()[0]
+            if later:  # another node committed after this ingest read: its rows would be lost
+                raise duckdb.TransactionException(
+                    "Transaction conflict - the tables changed after they were read"
+                )
         for name in TABLES:
             if name not in versions:
                 _create(con, db, name)

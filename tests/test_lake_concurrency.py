@@ -200,6 +200,7 @@ def postgres(tmp_path_factory):
     base = Path("/tmp") / f"affordlake-pg-{os.getpid()}-{random.randrange(1 << 30):x}"
     server = start_server(base)
     yield server
+    catalog.detach_all()
     server.stop()
     import shutil
 
