@@ -106,11 +106,11 @@ def main() -> int:
         v = result["verify"]
         base = v["base_rate"]
         lift = v["lift_crowd"]
-        good = (lift or 0) >= GOAL or (base["crowd"] == 0 and v["success_crowd"] > 0)
+        good = (lift or 0) >= GOAL or (base["crowd"] == 0 and (v["success_crowd"] or 0) > 0)
         ok &= good
         lifts.append(lift or 0.0)
-        print(f"{label:8s} {obj:22s} {base['crowd']:10.3f} {v['success_crowd']:7.3f}"
-              f" {_x(lift)} {base['effect_classifier']:8.3f} {v['success_effect_classifier']:7.3f}"
+        print(f"{label:8s} {obj:22s} {_f(base['crowd'], 10)} {_f(v['success_crowd'], 7)}"
+              f" {_x(lift)} {_f(base['effect_classifier'], 8)} {_f(v['success_effect_classifier'], 7)}"
               f" {_x(v['lift_effect_classifier'])} {v['episodes']:8d} {time.perf_counter() - t:5.0f}"
               f"  {'ok' if good else 'below 3x'}")  # fmt: skip
     print(
@@ -119,6 +119,11 @@ def main() -> int:
     print("machine shared with other jobs: the rates do not depend on it, the seconds do")
     tmp.cleanup()
     return 0 if ok else 1
+
+
+def _f(v, width: int) -> str:
+    """A rate, or '-' when no episode could be judged (none started clear of the object)."""
+    return f"{'-':>{width}s}" if v is None else f"{v:{width}.3f}"
 
 
 def _x(v) -> str:
