@@ -102,13 +102,14 @@ def test_kill_9_at_random_points_of_a_large_batch_leaves_all_or_nothing(tmp_path
     assert killed >= KILLS // 2  # most runs were really cut short
     # compaction removes what the killed writes left, and only that
     before = _listed_files(lake)
+    orphans = {str(p) for p in lake.tables_dir.rglob("*.parquet")} - before  # killed writes' files
     result = subprocess.run([sys.executable, "-m", "affordlake.cli", "lake", "compact", "--lake", str(lake.root)],
                             capture_output=True, text=True, timeout=300)  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert _check_whole_batches(lake) == landed * BATCH
     on_disk = {str(p) for p in lake.tables_dir.rglob("*.parquet")}
     assert on_disk == _listed_files(lake)
-    assert len(on_disk) <= len(before)
+    assert not orphans & on_disk  # compact flushes inlined rows to new files, but no orphan stays
 
 
 def _ingest(lake: Path, path: Path, env: dict | None = None) -> subprocess.Popen:
