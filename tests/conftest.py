@@ -19,6 +19,15 @@ SIM_LAKE_EPISODES = 2
 SIM_LAKE_SEED = 0
 REPO = Path(__file__).resolve().parents[1]
 YCB_SAMPLE = REPO.parent / "shared" / "ycb-sample"
+# Fixtures that simulate a batch of episodes (sim_lake takes ~30 s on 2 cores):
+# a test that uses one is slow, so `make test-fast` leaves it to `make test`.
+SLOW_FIXTURES = {"sim_lake", "labelled_lake"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

@@ -98,6 +98,7 @@ def expected_rejects(rows: list[dict], known: set[str]) -> set[int]:
     return bad
 
 
+@pytest.mark.slow  # a few hundred generated lakes
 @settings(
     max_examples=60,
     deadline=None,

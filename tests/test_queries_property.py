@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import tempfile
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -93,6 +94,7 @@ def response_sets(draw):
     return vocab, responses
 
 
+@pytest.mark.slow  # a few hundred generated lakes
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     data=response_sets(),
