@@ -22,6 +22,7 @@ import fcntl
 import json
 import re
 from collections.abc import Iterator, Mapping
+from pathlib import Path
 
 import duckdb
 import pyarrow as pa
@@ -122,6 +123,19 @@ def _reading(lake: Lake) -> Iterator[tuple[duckdb.DuckDBPyConnection, str | None
     db = catalog.attach(lake, create=False)
     with catalog.cursor() as con:
         yield con, db
+
+
+def table_files(lake: Lake, table: str) -> list[Path]:
+    """The Parquet data files of ``table`` at the latest snapshot (rows still inlined in
+    the catalog have none until ``lake compact``): for sizes and plain readers."""
+    table_schema(table)
+    with _reading(lake) as (con, db):
+        if db is None or table not in table_versions(con, db):
+            return []
+        rows = con.execute(
+            "SELECT data_file FROM ducklake_list_files($db, $table)", {"db": db, "table": table}
+        ).fetchall()
+    return [Path(r[0]) for r in rows]
 
 
 def read_table(lake: Lake, table: str, columns: list[str] | None = None) -> pa.Table:

@@ -50,7 +50,7 @@ from affordlake.schemas.tables import TABLES
 from affordlake.schemas.vocabulary import default_labels_table
 from affordlake.sim_logger.actions import ActionSpace
 from affordlake.sim_logger.episode import SimParams
-from affordlake.tables import commit, table_files
+from affordlake.tables import commit, lake_state, table_files
 
 DEFAULT_CACHE = Path(
     os.environ.get("AFFORDLAKE_BENCH_CACHE", Path.home() / ".cache/affordlake-bench")
@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     checks: list[tuple[str, bool]] = []
     try:
         lake = Lake(root)
-        if not (root / "meta" / "tables.json").exists():
+        if lake_state(lake)["snapshot_id"] == 0:  # nothing committed yet
             t = time.perf_counter()
             stats = build_lake(root, a.episodes, a.responses, a.batch)
             print(f"synthetic lake built in {time.perf_counter() - t:.1f} s (incl. generation)")

@@ -187,3 +187,16 @@ def test_plain_duckdb_reads_the_lake_with_the_readme_lines(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[(2000,)]"
+
+
+def test_table_files_are_the_parquet_files_holding_the_latest_rows(tmp_path):
+    import pyarrow.parquet as pq
+
+    lake = Lake(tmp_path)
+    assert tables.table_files(lake, "responses") == []  # no catalog yet
+    tables.commit(lake, replace={"labels": default_labels_table()}, append=responses_batch(3000))
+    tables.commit(lake, append=responses_batch(2000, start=3000))
+    files = tables.table_files(lake, "responses")
+    assert len(files) == 2 and all(f.is_file() and f.suffix == ".parquet" for f in files)
+    assert sum(pq.read_metadata(f).num_rows for f in files) == 5000
+    assert all(lake.tables_dir in f.parents for f in files)
