@@ -127,13 +127,12 @@ def predict_labels(model_dir: Path | str, action, effect, feature_set: str = "co
 
 def episode_features(lake: Path | str, episode_id: str) -> tuple[np.ndarray, np.ndarray, str]:
     """The action, effect and object of one lake episode (or a one-line error)."""
-    from affordlake.lake import Lake
-    from affordlake.tables import read_table
+    from affordlake.queries.runner import run_sql
 
-    table = read_table(
-        Lake(Path(lake)), "episodes", ["episode_id", "object_id", *FEATURE_SETS["combined"]]
-    )
-    rows = [r for r in table.to_pylist() if r["episode_id"] == episode_id]
+    columns = ", ".join(["object_id", *FEATURE_SETS["combined"]])
+    rows = run_sql(
+        lake, f"SELECT {columns} FROM episodes WHERE episode_id = $id", {"id": episode_id}
+    ).to_pylist()  # a point lookup: the store prunes files, not a scan of every episode
     if not rows:
         raise AffordlakeError(f"--episode {episode_id!r}: no such episode in {lake}")
     row = rows[0]

@@ -156,11 +156,15 @@ def verify_actions(
 def _object_episodes(root: str, object_id: str) -> tuple[np.ndarray, list]:
     """(effects, cues) of the lake's episodes of one object, read once per process."""
     from affordlake.models.features import EFFECT_FEATURES
+    from affordlake.queries.runner import run_sql
     from affordlake.survey.perception import episode_cues
-    from affordlake.tables import read_table
 
-    table = read_table(Lake(Path(root)), "episodes", ["object_id", "mcap_path", *EFFECT_FEATURES])
-    rows = [r for r in table.to_pylist() if r["object_id"] == object_id]
+    columns = ", ".join(["mcap_path", *EFFECT_FEATURES])
+    rows = run_sql(
+        Lake(Path(root)),
+        f"SELECT {columns} FROM episodes WHERE object_id = $object ORDER BY episode_id",
+        {"object": object_id},
+    ).to_pylist()
     effects = np.array([[r[c] for c in EFFECT_FEATURES] for r in rows], float).reshape(-1, 7)
     paths = [Path(root) / r["mcap_path"] for r in rows]
     return effects, [episode_cues(p) for p in paths if p.is_file()]
