@@ -40,7 +40,15 @@ EXTENSIONS = {"sqlite": "sqlite_scanner", "postgres": "postgres_scanner", "duckl
 # Small writes (a survey answer, a batch record, the labels) go into the
 # catalog instead of a Parquet file each; `lake compact` flushes them to files.
 INLINE_ROWS = 1000
-PARQUET_OPTIONS = {"parquet_compression": "zstd", "data_inlining_row_limit": INLINE_ROWS}
+# Row groups of 16,384 rows (DuckDB's default: 122,880): a lookup of one episode
+# by id reads one small row group, not a whole file (bench_scale.py at 1M
+# episodes: 14.7 MB -> 2.7 MB read, 87 -> 46 ms; the scans' times unchanged).
+ROW_GROUP_ROWS = 16_384
+PARQUET_OPTIONS = {
+    "parquet_compression": "zstd",
+    "data_inlining_row_limit": INLINE_ROWS,
+    "parquet_row_group_size": ROW_GROUP_ROWS,
+}
 # SQLite answers "database is locked" at COMMIT while another process commits;
 # DuckLake does not retry that, so the store does (the transaction rolled back whole).
 RETRY_ERRORS = ("database is locked", "Transaction conflict")

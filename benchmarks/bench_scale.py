@@ -58,6 +58,15 @@ DEFAULT_CACHE = Path(
 SEEDS = 10
 EPOCH = datetime(2026, 1, 1, tzinfo=UTC)
 QUERIES = ("cp_matrix", "cooccurrence", "hierarchy", "training_set")
+# What any training_set must at least do: join each counted response to its
+# episode and hand the ids and the 13 features to Arrow.
+TRAINING_FLOOR = """
+SELECT r.response_id, r.episode_id, e.object_id, r.participant_id, r.source,
+    e.a_x0, e.a_y0, e.a_z0, e.a_xf, e.a_yf, e.a_zf,
+    e.e_dx, e.e_dy, e.e_dz, e.e_qx, e.e_qy, e.e_qz, e.e_qw, r.canonical_label
+FROM responses AS r JOIN episodes AS e ON e.episode_id = r.episode_id
+WHERE r.passed_quality_checks
+"""
 
 
 def catalog_rows() -> list[dict]:
@@ -328,6 +337,10 @@ def main(argv: list[str] | None = None) -> int:
             seconds = best(lambda name=name: run_query(lake, name), a.runs)
             ok = seconds < 2
             checks.append((f"{name:<14} {seconds:7.3f} s ({rows:,} rows; target < 2 s)", ok))
+            if name == "training_set":
+                floor = best(lambda: run_sql(lake, TRAINING_FLOOR), a.runs)
+                print(f"training_set floor (the same rows' ids and features, joined; no labels,"
+                      f" no order): {floor:.3f} s; training_set is {seconds / floor:.2f}x it")  # fmt: skip
 
         target = run_sql(
             lake, "SELECT episode_id FROM episodes LIMIT 1 OFFSET $k", {"k": n_ep // 2}, con=con

@@ -2,10 +2,14 @@
 
 On a labelled lake of physics-only episodes (see bench_train.py for how to
 build one), train a model (or use ``--model``), then for push, tip, knock and
-every modelled label whose base rate is >= 2% on some object: on the
-``--objects`` objects where that label is most common, select ``--n``
-actions (CEM over the forward model) and simulate each ``--trials`` times in
-PyBullet with new random yaws. Judged by the simulated crowd's perception
+every modelled label whose base rate is >= 2% on some object: on
+``--objects`` objects per label, select ``--n`` actions (CEM over the
+forward model) and simulate each ``--trials`` times in PyBullet with new
+random yaws. Which objects (``--pick``): by default those where 3x is
+possible at all, that is base rate <= 1/3 (a label seen in 70% of random
+episodes can at best be 1.4x), most common first; ``most`` takes the objects
+where the label is most common whatever its rate, ``least`` the rarest with
+base >= 2%. Judged by the simulated crowd's perception
 (independent of the model) and by the effect classifier; the base rate is
 the same judges on the lake's random-action episodes of that object.
 Goal: crowd-judged success >= 3x the base rate for each. Exits 1 when a
@@ -43,9 +47,10 @@ def main() -> int:
     parser.add_argument("--objects", type=int, default=1, help="objects per label")
     parser.add_argument(
         "--pick",
-        choices=("most", "least"),
-        default="most",
-        help="per label, the objects where it is most common, or least common with base >= 2%%",
+        choices=("attainable", "most", "least"),
+        default="attainable",
+        help="per label: objects with 2%% <= base <= 1/3 (most common first), the objects"
+        " where it is most common, or the rarest with base >= 2%%",
     )
     parser.add_argument("--only", help="comma-separated labels (default: all that qualify)")
     parser.add_argument("--n", type=int, default=5)
@@ -86,15 +91,9 @@ def main() -> int:
     chosen = []
     only = set(args.only.split(",")) if args.only else None
     for label in model.labels:
-        ranked = sorted(objects, key=lambda o: -(rates[(label, o)]["crowd"] or 0))
         if only is not None and label not in only:
             continue
-        if label in ALWAYS or (rates[(label, ranked[0])]["crowd"] or 0) >= MIN_BASE:
-            if args.pick == "least":
-                ranked = [o for o in ranked if (rates[(label, o)]["crowd"] or 0) >= MIN_BASE][
-                    ::-1
-                ] or ranked
-            chosen += [(label, o) for o in ranked[: args.objects]]
+        chosen += [(label, o) for o in pick(label, objects, rates, args.pick)[: args.objects]]
     print(f"{'label':8s} {'object':22s} {'base crowd':>10s} {'chosen':>7s} {'lift':>6s}"
           f" {'base eff':>8s} {'chosen':>7s} {'lift':>6s} {'episodes':>8s} {'s':>5s}")  # fmt: skip
     ok = True
@@ -112,13 +111,36 @@ def main() -> int:
         print(f"{label:8s} {obj:22s} {_f(base['crowd'], 10)} {_f(v['success_crowd'], 7)}"
               f" {_x(lift)} {_f(base['effect_classifier'], 8)} {_f(v['success_effect_classifier'], 7)}"
               f" {_x(v['lift_effect_classifier'])} {v['episodes']:8d} {time.perf_counter() - t:5.0f}"
-              f"  {'ok' if good else 'below 3x'}")  # fmt: skip
+              f"  {'ok' if good else 'below 3x' + _ceiling(base['crowd'])}")  # fmt: skip
     print(
         f"median crowd-judged lift {np.median(lifts):.1f}x over {len(lifts)} (label, object) pairs"
     )
     print("machine shared with other jobs: the rates do not depend on it, the seconds do")
     tmp.cleanup()
     return 0 if ok else 1
+
+
+def pick(label: str, objects: list[str], rates: dict, how: str) -> list[str]:
+    """The objects to select ``label`` on, best first ([] when the label does not qualify)."""
+
+    def base(o: str) -> float:
+        return rates[(label, o)]["crowd"] or 0.0
+
+    ranked = sorted(objects, key=lambda o: -base(o))
+    if label not in ALWAYS and base(ranked[0]) < MIN_BASE:
+        return []
+    seen = [o for o in ranked if base(o) >= MIN_BASE] or ranked
+    if how == "most":
+        return ranked
+    if how == "least":
+        return seen[::-1]
+    attainable = [o for o in seen if base(o) <= 1 / GOAL]
+    return attainable or seen[::-1]  # none: the rarest, whose ceiling is the highest
+
+
+def _ceiling(base) -> str:
+    """Where even always succeeding cannot reach 3x: the best lift there is."""
+    return f" (ceiling {1 / base:.1f}x)" if base and base > 1 / GOAL else ""
 
 
 def _f(v, width: int) -> str:

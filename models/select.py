@@ -1,9 +1,10 @@
 """``select-action``: invert the labeling function to choose actions likely to get a label.
 
-argmax_a E[P(L | a, e)] with e ~ forward model(object, a), searched over the
-lake's action box by the cross-entropy method. The forward model is learned
-from every episode of the lake (labels not needed); see ``forward.py`` for
-which model and why.
+argmax_a P(clear | a) E[P(L | a, e)] with e ~ forward model(object, a),
+searched over the lake's action box by the cross-entropy method. The forward
+model is learned from every episode of the lake (labels not needed); see
+``forward.py`` for which model and why. P(clear | a), that the episode can
+start at all, is learned by trying starts in PyBullet (``clearance.py``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.models.cem import CEMParams, cem_maximize
+from affordlake.models.clearance import fit_clearance
 from affordlake.models.features import ACTION_FEATURES, EFFECT_FEATURES
 from affordlake.models.forward import choose_forward, forward_inputs
 
@@ -85,13 +87,18 @@ def select_action(
     forward = choose_forward(objects, actions, effects, seed)
     first = int(np.flatnonzero(objects == object_id)[0])
     low, high = action_box(sim_params[first])
+    clearance = fit_clearance(lake, object_id, low[:3], high[:3], seed)
 
-    def objective(candidates: np.ndarray) -> np.ndarray:
+    def label_probability(candidates: np.ndarray) -> np.ndarray:
         samples = forward.model.samples(forward_inputs([object_id] * len(candidates), candidates))
         m, k, _ = samples.shape
         flat_a = np.repeat(candidates, k, axis=0)
         p = model.probabilities(flat_a, samples.reshape(m * k, -1), feature_set)[label]
         return p.reshape(m, k).mean(axis=1)
+
+    def objective(candidates: np.ndarray) -> np.ndarray:
+        """P(the episode can start) x P(L | a, e): a start inside the object never runs."""
+        return clearance.probability(candidates[:, :3]) * label_probability(candidates)
 
     rng = np.random.default_rng([seed, 0x5E1EC7])
     seen, values = cem_maximize(objective, low, high, rng, cem)
@@ -106,6 +113,7 @@ def select_action(
             break
     top = seen[chosen]
     predicted = forward.model.predict(forward_inputs([object_id] * len(top), top))
+    p_label, p_clear = label_probability(top), clearance.probability(top[:, :3])
     result = {
         "object_id": object_id,
         "label": label,
@@ -116,13 +124,15 @@ def select_action(
             "object_mean_rmse": forward.baseline_rmse,
             "episodes": forward.n_episodes,
         },
+        "start_clearance": {"tries": len(clearance.clear), "clear_share": clearance.share},
         "actions": [
             {
                 "action": [round(float(v), 4) for v in a],
                 "predicted_effect": [round(float(v), 4) for v in e],
-                "probability": round(float(values[i]), 4),
+                "probability": round(float(pl), 4),
+                "p_start_clear": round(float(pc), 4),
             }
-            for a, e, i in zip(top, predicted, chosen, strict=True)
+            for a, e, pl, pc in zip(top, predicted, p_label, p_clear, strict=True)
         ],
     }
     if verify:
@@ -151,12 +161,15 @@ def format_selection(result: dict) -> str:
         f"{result['label']} on {result['object_id']}: forward model {fwd['chosen']}"
         f" (held-out RMSE {', '.join(f'{k} {v:.4f}' for k, v in fwd['held_out_rmse'].items())};"
         f" object mean {fwd['object_mean_rmse']:.4f}; {fwd['episodes']} episodes)",
-        f"{'P(L|a,e)':>8s}  action x0,y0,z0,xf,yf,zf (m)  ->  predicted effect dx,dy,dz,qx,qy,qz,qw",
+        f"start clear of the object in {100 * result['start_clearance']['clear_share']:.0f}% of"
+        f" {result['start_clearance']['tries']} random starts tried in PyBullet",
+        f"{'P(L|a,e)':>8s} {'P(clear)':>8s}  action x0,y0,z0,xf,yf,zf (m)  ->  predicted effect"
+        " dx,dy,dz,qx,qy,qz,qw",
     ]
     for a in result["actions"]:
         act = ",".join(f"{v:+.3f}" for v in a["action"])
         eff = ",".join(f"{v:+.3f}" for v in a["predicted_effect"])
-        lines.append(f"{a['probability']:8.3f}  {act}  ->  {eff}")
+        lines.append(f"{a['probability']:8.3f} {a['p_start_clear']:8.3f}  {act}  ->  {eff}")
     v = result.get("verify")
     if v:
         base = v["base_rate"]

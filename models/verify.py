@@ -85,11 +85,13 @@ class Simulator:
         self.model = collision_model(self.spec, lake.cache_dir)
         self.params = replace(SimParams(), video=False)
         self.client = connect("tiny")
+        self._scene = None  # the world start_is_clear checks in (run() builds its own)
 
     def run(self, action: np.ndarray, seed: int, index: int):
         """(effect, log) of one episode, or None when the action cannot start clear at this yaw."""
         from affordlake.sim_logger.episode import EpisodeFailure, run_episode
 
+        self._scene = None
         try:
             rec = run_episode(
                 self.client, self.spec, self.model, seed, index, self.params, None, action
@@ -97,6 +99,38 @@ class Simulator:
         except EpisodeFailure:
             return None
         return rec.effect, _log_of(rec, self.spec)
+
+    def start_is_clear(self, start: np.ndarray, yaw: float) -> bool:
+        """Would an episode with this object-centred start begin, the object at ``yaw``?
+
+        The episode's own test: the start within IK reach, and the arm there
+        at least ``clearance_m`` from the object (arm moved from its park pose).
+        """
+        import pybullet as p
+
+        from affordlake.sim_logger.episode import arm_is_clear, reach_error
+        from affordlake.sim_logger.poses import quat_mul
+        from affordlake.sim_logger.robot import PARK_POSE
+        from affordlake.sim_logger.scene import build
+
+        if self._scene is None:
+            self._scene = build(
+                self.client, self.spec, self.model, np.array([0.0, 0.0, 0.0, 1.0]), visual=False
+            )
+        scene = self._scene
+        centroid, _ = p.getBasePositionAndOrientation(
+            scene.object_body, physicsClientId=self.client
+        )
+        # PyBullet places the inertial frame: the yaw, then the mesh's principal axes
+        yawed = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+        q = quat_mul(yawed, self.model.mass.principal_axes_quat)
+        p.resetBasePositionAndOrientation(
+            scene.object_body, centroid, tuple(map(float, q)), physicsClientId=self.client
+        )
+        scene.robot.reset(PARK_POSE)
+        if reach_error(scene.robot, np.asarray(centroid) + start) > self.params.ik_tolerance_m:
+            return False
+        return arm_is_clear(scene, self.params)
 
     def close(self) -> None:
         import pybullet as p

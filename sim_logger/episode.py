@@ -111,7 +111,7 @@ def episode_id(object_id: str, seed: int, index: int) -> str:
     return f"{object_id}-s{seed}-{index:04d}"
 
 
-def _reach_error(robot: robot_mod.Robot, target: np.ndarray, iterations: int = 40) -> float:
+def reach_error(robot: robot_mod.Robot, target: np.ndarray, iterations: int = 40) -> float:
     """How far the IK's best joint solution leaves the tool from ``target`` (arm teleported).
 
     PyBullet's IK takes a damped step from the current joints, so it is rerun
@@ -203,9 +203,7 @@ def _clear_action(client, scene, centroid0, rng, params: SimParams, action):
     The paper's start cube is meant to, but a 0.2 m cube can reach into a
     wide object. A given ``action`` gets one try.
     """
-    import pybullet as p
-
-    robot, body = scene.robot, scene.object_body
+    robot = scene.robot
     given = action is not None
     for draws in range(1, params.max_draws + 1):
         if given and draws > 1:
@@ -213,18 +211,27 @@ def _clear_action(client, scene, centroid0, rng, params: SimParams, action):
         if not given:
             action = draw_action(rng, params.action_space)
         start, end = centroid0 + action[:3], centroid0 + action[3:]
-        err_end = _reach_error(robot, end)
-        err_start = _reach_error(robot, start)
+        err_end = reach_error(robot, end)
+        err_start = reach_error(robot, start)
         if err_start > params.ik_tolerance_m or err_end > params.ik_tolerance_m:
             which = "start" if err_start > params.ik_tolerance_m else "end"
             raise EpisodeFailure(
                 f"IK failure: {which} point {np.round(start if which == 'start' else end, 3).tolist()}"
                 f" unreachable (off by {max(err_start, err_end) * 1000:.0f} mm)"
             )
-        close = p.getClosestPoints(robot.body, body, params.clearance_m, physicsClientId=client)
-        if not close:
+        if arm_is_clear(scene, params):
             return action, draws
     raise EpisodeFailure(f"no action start clear of the object in {params.max_draws} draws")
+
+
+def arm_is_clear(scene, params: SimParams) -> bool:
+    """Is the arm, where it stands now, at least ``clearance_m`` from the object?"""
+    import pybullet as p
+
+    close = p.getClosestPoints(
+        scene.robot.body, scene.object_body, params.clearance_m, physicsClientId=scene.client
+    )
+    return not close
 
 
 def _settle_at_start(client: int, robot: robot_mod.Robot, start, params: SimParams) -> None:

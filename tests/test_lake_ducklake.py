@@ -200,3 +200,15 @@ def test_table_files_are_the_parquet_files_holding_the_latest_rows(tmp_path):
     assert len(files) == 2 and all(f.is_file() and f.suffix == ".parquet" for f in files)
     assert sum(pq.read_metadata(f).num_rows for f in files) == 5000
     assert all(lake.tables_dir in f.parents for f in files)
+
+
+def test_data_files_are_written_in_small_row_groups(tmp_path):
+    """A 40,000-row batch is one file of 3 row groups (what lets a lookup by id read one)."""
+    import pyarrow.parquet as pq
+
+    lake = Lake(tmp_path)
+    tables.commit(lake, replace={"labels": default_labels_table()}, append=responses_batch(40_000))
+    (path,) = tables.table_files(lake, "responses")
+    meta = pq.read_metadata(path)
+    sizes = [meta.row_group(i).num_rows for i in range(meta.num_row_groups)]
+    assert sizes == [16_384, 16_384, 40_000 - 2 * 16_384]

@@ -71,6 +71,25 @@ def test_select_action_verifies_in_pybullet_against_the_base_rate(labelled, caps
     assert json.loads(capsys.readouterr().out) == result
 
 
+def test_start_clearance_is_learned_from_pybullet_tries(tmp_path):
+    """Starts inside the mug never run, starts high above it always do; the same seed, the same tries."""
+    import numpy as np
+
+    from affordlake.lake import Lake
+    from affordlake.models.clearance import ClearanceParams, fit_clearance
+
+    low, high = np.array([-0.15, -0.1, 0.0]), np.array([0.05, 0.1, 0.2])
+    params = ClearanceParams(samples=300)
+    clearance = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, params)
+    assert 0.2 < clearance.share < 0.98  # the start box reaches into the mug, not everywhere
+    inside, above, far = clearance.probability(
+        [[0.0, 0.0, 0.0], [0.0, 0.0, 0.19], [-0.15, 0.0, 0.19]]
+    )
+    assert inside == 0.0 and above == 1.0 and far == 1.0
+    again = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, params)
+    assert np.array_equal(again.clear, clearance.clear)
+
+
 class _Quiet(http.server.SimpleHTTPRequestHandler):
     def log_message(self, *args) -> None:
         pass

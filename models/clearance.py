@@ -1,0 +1,69 @@
+"""Which action starts leave the arm clear of an object, learned by trying them in PyBullet.
+
+An episode starts only where the arm, teleported to the start, is at least
+``clearance_m`` from the object (``sim_logger.episode``; the start cube
+reaches into wide objects), at whatever yaw the object was drawn. The lake
+holds only starts that passed, so a search over the action box guided by the
+forward model alone proposes starts inside the object, which then cannot run.
+This tries ``samples`` starts drawn uniformly in the start box, each at a
+random yaw, with the episode's own check, and estimates P(clear | start) by
+the share of clear tries among the ``neighbors`` nearest.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from affordlake.lake import Lake
+
+
+@dataclass(frozen=True)
+class ClearanceParams:
+    samples: int = 1000  # starts tried (2-4 ms each)
+    neighbors: int = 10
+
+
+@dataclass
+class StartClearance:
+    """P(clear | start) for object-centred starts (metres), from simulated tries."""
+
+    starts: np.ndarray  # (samples, 3)
+    clear: np.ndarray  # (samples,) bool
+    neighbors: int
+
+    @property
+    def share(self) -> float:
+        return float(self.clear.mean())
+
+    def probability(self, starts: np.ndarray) -> np.ndarray:
+        starts = np.atleast_2d(np.asarray(starts, float))
+        k = min(self.neighbors, len(self.starts))
+        d = np.linalg.norm(starts[:, None, :] - self.starts[None, :, :], axis=2)
+        nearest = np.argpartition(d, k - 1, axis=1)[:, :k]
+        return self.clear[nearest].mean(axis=1)
+
+
+def fit_clearance(
+    lake: Lake,
+    object_id: str,
+    low: np.ndarray,
+    high: np.ndarray,
+    seed: int,
+    params: ClearanceParams | None = None,
+) -> StartClearance:
+    """Try random starts in [low, high) (object-centred, metres) at random yaws."""
+    from affordlake.models.verify import Simulator
+
+    params = params or ClearanceParams()
+    rng = np.random.default_rng([seed, 0xC1EA2])
+    starts = rng.uniform(low, high, size=(params.samples, 3))
+    yaws = rng.uniform(-math.pi, math.pi, size=params.samples)
+    sim = Simulator(lake, object_id)
+    try:
+        clear = np.array([sim.start_is_clear(s, y) for s, y in zip(starts, yaws, strict=True)])
+    finally:
+        sim.close()
+    return StartClearance(starts, clear, params.neighbors)
