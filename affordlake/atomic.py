@@ -71,7 +71,7 @@ def write_csv(target: Path, fieldnames: Sequence[str], rows: Iterable[dict]) -> 
     write_text(target, buf.getvalue())
 
 
-def is_temporary(path: Path) -> bool:
+def is_temporary(path: Path | str) -> bool:
     """True for a leftover of an interrupted atomic write (safe to delete)."""
-    name = Path(path).name
+    name = os.path.basename(path)
     return name.startswith(".") and name.endswith(".tmp")

@@ -14,6 +14,7 @@ A lake is a plain folder, laid out like a LeRobot dataset::
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,14 +57,33 @@ class Lake:
         return self.root / "cache"
 
     def episode_files(self) -> list[Path]:
-        """Every episode MCAP of the lake, sorted (temporary files of a running write left out)."""
+        """Every episode MCAP of the lake, sorted (temporary files of a running write left out).
+
+        Walked with ``os.scandir`` and sorted as path components, the order
+        ``sorted(rglob(...))`` gives: a rescan of 10,000 unchanged files must
+        stay well under a second, and pathlib costs ~60 us a file.
+        """
         from affordlake.atomic import is_temporary
 
-        if not self.episodes_dir.is_dir():
-            return []
-        return sorted(
-            p for p in self.episodes_dir.rglob("*.mcap") if p.is_file() and not is_temporary(p)
-        )
+        found: list[str] = []
+        pending = [str(self.episodes_dir)]
+        while pending:
+            try:
+                entries = os.scandir(pending.pop())
+            except (FileNotFoundError, NotADirectoryError):
+                continue
+            with entries:
+                for entry in entries:
+                    if entry.is_dir():
+                        pending.append(entry.path)
+                    elif (
+                        entry.name.endswith(".mcap")
+                        and entry.is_file()
+                        and not is_temporary(entry.name)
+                    ):
+                        found.append(entry.path)
+        found.sort(key=lambda path: path.split(os.sep))
+        return [Path(path) for path in found]
 
     def episode_mcap(self, object_id: str, episode_id: str) -> Path:
         return self.episodes_dir / object_id / f"{episode_id}.mcap"

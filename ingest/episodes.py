@@ -139,7 +139,11 @@ def _scan_all(
 
 
 def _rel(lake: Lake, path: Path) -> str:
-    """Lake-relative POSIX path of a file found under the lake (no resolve: 2,000 files)."""
+    """Lake-relative POSIX path of a file found under the lake (string slicing, not
+    ``relative_to``: ~30 us a file, a third of a 10,000-file rescan)."""
+    text, root = str(path), str(lake.root) + os.sep
+    if text.startswith(root):
+        return text[len(root) :].replace(os.sep, "/")
     return path.relative_to(lake.root).as_posix()
 
 

@@ -92,3 +92,22 @@ def test_a_table_of_another_schema_version_is_refused_in_one_line(tmp_path):
         tables.commit(lake, append={"labels": _labels(1)})
     tables.commit(lake, replace={"labels": _labels(2)})  # rebuilding it is the way out
     assert tables.read_table(lake, "labels").num_rows == 2
+
+
+def test_episode_files_are_every_mcap_in_path_order_without_temporary_files(tmp_path):
+    """The scandir walk gives the order sorted(rglob) gives, also where '-' sorts before '/'."""
+    lake = Lake(tmp_path)
+    names = ["a/x.mcap", "a-b/x.mcap", "a/b/y.mcap", "a.c/z.mcap", "b/.x.mcap.tmp", "b/notes.txt"]
+    for name in names:
+        path = lake.episodes_dir / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"")
+    (lake.episodes_dir / "c.mcap").mkdir()  # a folder named like a file is no file
+    expected = sorted(
+        p for p in lake.episodes_dir.rglob("*.mcap") if p.is_file() and p.name[0] != "."
+    )
+    assert lake.episode_files() == expected
+    assert [p.relative_to(lake.episodes_dir).as_posix() for p in expected] == [
+        "a/b/y.mcap", "a/x.mcap", "a-b/x.mcap", "a.c/z.mcap"
+    ]  # fmt: skip
+    assert Lake(tmp_path / "none").episode_files() == []
