@@ -42,7 +42,8 @@ EXTENSIONS = {"sqlite": "sqlite_scanner", "postgres": "postgres_scanner", "duckl
 INLINE_ROWS = 1000
 # Row groups of 16,384 rows (DuckDB's default: 122,880): a lookup of one episode
 # by id reads one small row group, not a whole file (bench_scale.py at 1M
-# episodes: 14.7 MB -> 2.7 MB read, 87 -> 35 ms idle; the scans' times unchanged).
+# episodes: 14.7 MB -> 2.7 MB read, 87 -> 35 ms idle; the pair queries' times
+# unchanged in a one-off A/B of the two lakes).
 ROW_GROUP_ROWS = 16_384
 PARQUET_OPTIONS = {
     "parquet_compression": "zstd",

@@ -59,9 +59,10 @@ class Lake:
     def episode_files(self) -> list[Path]:
         """Every episode MCAP of the lake, sorted (temporary files of a running write left out).
 
-        Walked with ``os.scandir`` and sorted as path components, the order
-        ``sorted(rglob(...))`` gives: a rescan of 10,000 unchanged files must
-        stay well under a second, and pathlib costs ~60 us a file.
+        Walked with ``os.scandir`` as ``rglob`` walks (symlinked folders not
+        entered, unreadable ones skipped) and sorted as path components, the
+        order ``sorted(rglob(...))`` gives: a rescan of 10,000 unchanged files
+        must stay well under a second, and pathlib costs ~60 us a file.
         """
         from affordlake.atomic import is_temporary
 
@@ -70,11 +71,11 @@ class Lake:
         while pending:
             try:
                 entries = os.scandir(pending.pop())
-            except (FileNotFoundError, NotADirectoryError):
+            except (FileNotFoundError, NotADirectoryError, PermissionError):
                 continue
             with entries:
                 for entry in entries:
-                    if entry.is_dir():
+                    if entry.is_dir(follow_symlinks=False):
                         pending.append(entry.path)
                     elif (
                         entry.name.endswith(".mcap")

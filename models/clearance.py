@@ -34,16 +34,19 @@ class StartClearance:
     clear: np.ndarray  # (samples,) bool
     neighbors: int
 
+    def __post_init__(self) -> None:
+        from sklearn.neighbors import KNeighborsRegressor
+
+        k = min(self.neighbors, len(self.starts))
+        self._knn = KNeighborsRegressor(n_neighbors=k).fit(self.starts, self.clear.astype(float))
+
     @property
     def share(self) -> float:
         return float(self.clear.mean())
 
     def probability(self, starts: np.ndarray) -> np.ndarray:
-        starts = np.atleast_2d(np.asarray(starts, float))
-        k = min(self.neighbors, len(self.starts))
-        d = np.linalg.norm(starts[:, None, :] - self.starts[None, :, :], axis=2)
-        nearest = np.argpartition(d, k - 1, axis=1)[:, :k]
-        return self.clear[nearest].mean(axis=1)
+        """The clear share of the ``neighbors`` nearest tries, per start."""
+        return self._knn.predict(np.atleast_2d(np.asarray(starts, float)))
 
 
 def fit_clearance(

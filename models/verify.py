@@ -86,6 +86,7 @@ class Simulator:
         self.params = replace(SimParams(), video=False)
         self.client = connect("tiny")
         self._scene = None  # the world start_is_clear checks in (run() builds its own)
+        self._centroid = np.zeros(3)  # where that world's object rests
 
     def run(self, action: np.ndarray, seed: int, index: int):
         """(effect, log) of one episode, or None when the action cannot start clear at this yaw."""
@@ -117,18 +118,23 @@ class Simulator:
             self._scene = build(
                 self.client, self.spec, self.model, np.array([0.0, 0.0, 0.0, 1.0]), visual=False
             )
-        scene = self._scene
-        centroid, _ = p.getBasePositionAndOrientation(
-            scene.object_body, physicsClientId=self.client
-        )
+            self._centroid = np.asarray(
+                p.getBasePositionAndOrientation(
+                    self._scene.object_body, physicsClientId=self.client
+                )[0]
+            )
+        scene, centroid = self._scene, self._centroid
         # PyBullet places the inertial frame: the yaw, then the mesh's principal axes
         yawed = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
         q = quat_mul(yawed, self.model.mass.principal_axes_quat)
         p.resetBasePositionAndOrientation(
-            scene.object_body, centroid, tuple(map(float, q)), physicsClientId=self.client
+            scene.object_body,
+            tuple(map(float, centroid)),
+            tuple(map(float, q)),
+            physicsClientId=self.client,
         )
         scene.robot.reset(PARK_POSE)
-        if reach_error(scene.robot, np.asarray(centroid) + start) > self.params.ik_tolerance_m:
+        if reach_error(scene.robot, centroid + start) > self.params.ik_tolerance_m:
             return False
         return arm_is_clear(scene, self.params)
 

@@ -18,9 +18,9 @@
 -- label's rank in label_order, which is the valid_label ENUM's code: label_bits
 -- of queries/_label_sets.sql; labels outside the vocabulary cast to NULL and
 -- drop out); label_<id> is bit i of it, with i read from a one-row pivot of the
--- vocabulary. At 3M responses this is 1.2-1.3x faster than grouping
--- response_labels by response and joining the masks back (the same rows,
--- checked by benchmarks/bench_scale.py's lake), and reads one table less.
+-- vocabulary. At 3M responses (bench_scale.py's lake) this was 1.2-1.3x faster
+-- than grouping response_labels by response and joining the masks back, with
+-- the same rows (a one-off A/B), and it reads one table less.
 WITH bits AS (
     -- one row, one column <label>_bit per label, holding the label's bit
     PIVOT (SELECT label_id, bit FROM label_bits) ON label_id IN valid_label USING first(bit) AS bit

@@ -103,6 +103,7 @@ def test_episode_files_are_every_mcap_in_path_order_without_temporary_files(tmp_
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(b"")
     (lake.episodes_dir / "c.mcap").mkdir()  # a folder named like a file is no file
+    (lake.episodes_dir / "link").symlink_to(lake.episodes_dir / "a")  # rglob does not enter it
     expected = sorted(
         p for p in lake.episodes_dir.rglob("*.mcap") if p.is_file() and p.name[0] != "."
     )
