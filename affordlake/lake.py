@@ -57,34 +57,40 @@ class Lake:
         return self.root / "cache"
 
     def episode_files(self) -> list[Path]:
-        """Every episode MCAP of the lake, sorted (temporary files of a running write left out).
+        """Every episode MCAP of the lake, sorted (temporary files of a running write left out)."""
+        return [self.root / rel for rel in self.episode_paths()]
+
+    def episode_paths(self) -> list[str]:
+        """Lake-relative POSIX paths (``episodes/<object_id>/<file>.mcap``) of ``episode_files``.
 
         Walked with ``os.scandir`` as ``rglob`` walks (symlinked folders not
         entered, unreadable ones skipped) and sorted as path components, the
-        order ``sorted(rglob(...))`` gives: a rescan of 10,000 unchanged files
-        must stay well under a second, and pathlib costs ~60 us a file.
+        order ``sorted(rglob(...))`` gives. Strings, not Paths: a rescan of
+        10,000 unchanged files must stay well under a second, and building a
+        Path costs more than the file's ``stat``.
         """
         from affordlake.atomic import is_temporary
 
         found: list[str] = []
-        pending = [str(self.episodes_dir)]
+        pending = [(str(self.episodes_dir), self.episodes_dir.relative_to(self.root).as_posix())]
         while pending:
+            folder, rel = pending.pop()
             try:
-                entries = os.scandir(pending.pop())
+                entries = os.scandir(folder)
             except (FileNotFoundError, NotADirectoryError, PermissionError):
                 continue
             with entries:
                 for entry in entries:
                     if entry.is_dir(follow_symlinks=False):
-                        pending.append(entry.path)
+                        pending.append((entry.path, f"{rel}/{entry.name}"))
                     elif (
                         entry.name.endswith(".mcap")
                         and entry.is_file()
                         and not is_temporary(entry.name)
                     ):
-                        found.append(entry.path)
-        found.sort(key=lambda path: path.split(os.sep))
-        return [Path(path) for path in found]
+                        found.append(f"{rel}/{entry.name}")
+        found.sort(key=lambda path: path.split("/"))
+        return found
 
     def episode_mcap(self, object_id: str, episode_id: str) -> Path:
         return self.episodes_dir / object_id / f"{episode_id}.mcap"

@@ -138,15 +138,6 @@ def _scan_all(
     return [seen for part in parts for seen in part]
 
 
-def _rel(lake: Lake, path: Path) -> str:
-    """Lake-relative POSIX path of a file found under the lake (string slicing, not
-    ``relative_to``: ~30 us a file, a third of a 10,000-file rescan)."""
-    text, root = str(path), str(lake.root) + os.sep
-    if text.startswith(root):
-        return text[len(root) :].replace(os.sep, "/")
-    return path.relative_to(lake.root).as_posix()
-
-
 def _load_cache(lake: Lake) -> dict:
     path = lake.cache_dir / CACHE_NAME
     try:
@@ -176,43 +167,48 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
             r["mcap_path"]: r
             for r in existing.select(["mcap_path", "episode_id", "mcap_sha256"]).to_pylist()
         }
-        files = lake.episode_files()
+        files = lake.episode_paths()
         report.files = len(files)
+        cache: dict = _load_cache(lake)
         new_cache: dict[str, list] = {}
-        todo = _plan(lake, files, by_path, _load_cache(lake), new_cache, report)
+        todo = _plan(lake, files, by_path, cache, new_cache, report)
         scanned = _scan_all(todo, now, workers or os.cpu_count() or 1)
         found = _reconcile(lake, scanned, by_path, new_cache, report)
-        on_disk = {_rel(lake, p) for p in files}
+        on_disk = set(files)
         report.missing = sum(1 for p in by_path if p not in on_disk)
         report.errors = sorted((s.rel, s.error) for s in found.errors.values())
         append, replace = _changes(lake, existing, found, report, now)
         if append or replace:
             report.snapshot_id = tables.commit(lake, append=append, replace=replace)
-        lake.cache_dir.mkdir(parents=True, exist_ok=True)
-        write_text(lake.cache_dir / CACHE_NAME, json.dumps(new_cache, sort_keys=True))
+        if new_cache != cache:  # an unchanged rescan writes nothing
+            lake.cache_dir.mkdir(parents=True, exist_ok=True)
+            write_text(lake.cache_dir / CACHE_NAME, json.dumps(new_cache, sort_keys=True))
     return report
 
 
 def _plan(
     lake: Lake,
-    files: list[Path],
+    files: list[str],
     by_path: dict[str, dict],
     cache: dict,
     new_cache: dict[str, list],
     report: EpisodeIngestReport,
 ) -> list[tuple[Path, _Seen, str | None]]:
-    """The files to read: all but those whose (size, mtime, sha256) the cache vouches for."""
+    """The files to read: all but those whose (size, mtime, sha256) the cache vouches for.
+
+    ``files`` are lake-relative paths; only the files to read become Paths.
+    """
+    root = os.path.join(lake.root, "")
     todo: list[tuple[Path, _Seen, str | None]] = []
-    for path in files:
-        st = path.stat()
-        seen = _Seen(rel=_rel(lake, path), size=st.st_size, mtime_ns=st.st_mtime_ns)
-        known = by_path.get(seen.rel, {}).get("mcap_sha256")
-        hit = cache.get(seen.rel)
-        if known and hit == [seen.size, seen.mtime_ns, known]:
+    for rel in files:
+        st = os.stat(root + rel)
+        known = by_path.get(rel, {}).get("mcap_sha256")
+        hit = cache.get(rel)
+        if known and hit == [st.st_size, st.st_mtime_ns, known]:
             report.unchanged += 1
-            new_cache[seen.rel] = hit
+            new_cache[rel] = hit
             continue
-        todo.append((path, seen, known))
+        todo.append((Path(root + rel), _Seen(rel, st.st_size, st.st_mtime_ns), known))
     return todo
 
 

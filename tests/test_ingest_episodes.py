@@ -38,10 +38,13 @@ def test_counts_match_the_files_and_rerun_adds_nothing(lake):
     )
     assert tables.table_rows(lake, "labels") == len(DEFAULT_LABELS)
     manifest = tables.lake_state(lake)
+    cache = (lake.cache_dir / "episode-scan.json").stat()
 
     again = ingest_episodes(lake.root)
     assert (again.added, again.replaced, again.unchanged) == (0, 0, len(files))
     assert tables.lake_state(lake) == manifest  # not even a new commit
+    after = (lake.cache_dir / "episode-scan.json").stat()  # nor a rewritten scan cache
+    assert (after.st_ino, after.st_mtime_ns) == (cache.st_ino, cache.st_mtime_ns)
     # Without the scan cache every file is hashed again, and still nothing is added.
     shutil.rmtree(lake.cache_dir / "episode-scan.json", ignore_errors=True)
     (lake.cache_dir / "episode-scan.json").unlink(missing_ok=True)

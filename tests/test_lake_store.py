@@ -108,6 +108,7 @@ def test_episode_files_are_every_mcap_in_path_order_without_temporary_files(tmp_
         p for p in lake.episodes_dir.rglob("*.mcap") if p.is_file() and p.name[0] != "."
     )
     assert lake.episode_files() == expected
+    assert lake.episode_paths() == [lake.relative(p) for p in expected]
     assert [p.relative_to(lake.episodes_dir).as_posix() for p in expected] == [
         "a/b/y.mcap", "a/x.mcap", "a-b/x.mcap", "a.c/z.mcap"
     ]  # fmt: skip
