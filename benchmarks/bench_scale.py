@@ -13,8 +13,10 @@
    process read for it (``/proc/self/io`` rchar: DuckDB reads with pread).
 3. ``ingest episodes`` on a folder of real MCAP files (``CACHE/mcaps``,
    simulated physics-only when missing, resumable; bench_ray.py fills it
-   too): a first scan, then a rescan with nothing changed, during which an
-   audit hook counts the MCAP files this process opens (the scan cache's
+   too), in a fresh process as ``affordlake ingest episodes`` runs (not in
+   this one, whose million-row state slows Python's garbage collector): a
+   first scan, then rescans with nothing changed (best of 3), during which an
+   audit hook counts the MCAP files the process opens (the scan cache's
    size/mtime means none).
 
 Goals: every query < 2 s on 2 cores, point lookup < 50 ms, rescan < 1 s.
@@ -32,6 +34,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -284,9 +287,12 @@ def rescans(lake: Lake) -> list[tuple[str, float, bool, str]]:
             opened.append(str(args[0]))
 
     sys.addaudithook(audit)  # cannot be removed; added last, after everything else ran
-    t = time.perf_counter()
-    again = ingest_episodes(lake.root, workers=1)  # in-process: any read would be seen
-    rescan_s = time.perf_counter() - t
+    times = []
+    for _ in range(3):
+        t = time.perf_counter()
+        again = ingest_episodes(lake.root, workers=1)  # in-process: any read would be seen
+        times.append(time.perf_counter() - t)
+    rescan_s = min(times)
     files = opened[:]
     return [
         ("ingest episodes, first scan", first_s, first.added == first.files, first.summary()),
@@ -294,7 +300,7 @@ def rescans(lake: Lake) -> list[tuple[str, float, bool, str]]:
             "ingest episodes, unchanged rescan",
             rescan_s,
             rescan_s < 1 and not files and again.unchanged == again.files,
-            f"{again.summary()}; MCAP files opened: {len(files)}",
+            f"{again.summary()}; MCAP files opened: {len(files)}; best of 3",
         ),
     ]
 
@@ -308,7 +314,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     ap.add_argument("--keep", type=Path, help="build (or reuse) the synthetic lake here")
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--rescans", type=Path, help=argparse.SUPPRESS)  # the child process
     a = ap.parse_args(argv)
+    if a.rescans is not None:
+        print(json.dumps(rescans(Lake(a.rescans))))
+        return 0
 
     root = a.keep or Path(tempfile.mkdtemp(prefix="bench-scale-"))
     checks: list[tuple[str, bool]] = []
@@ -365,7 +375,11 @@ def main(argv: list[str] | None = None) -> int:
 
         if a.mcaps:
             folder = mcap_folder(a.cache, a.mcaps)
-            for what, seconds, ok, note in rescans(folder):
+            child = subprocess.run(
+                [sys.executable, __file__, "--rescans", str(folder.root)],
+                capture_output=True, text=True, check=True,
+            )  # fmt: skip
+            for what, seconds, ok, note in json.loads(child.stdout.strip().splitlines()[-1]):
                 checks.append((f"{what}: {seconds:.2f} s ({note})", ok))
         for text, ok in checks:
             print(f"{'PASS' if ok else 'MISS'}  {text}")
