@@ -14,10 +14,10 @@
 3. ``ingest episodes`` on a folder of real MCAP files (``CACHE/mcaps``,
    simulated physics-only when missing, resumable; bench_ray.py fills it
    too), in a fresh process as ``affordlake ingest episodes`` runs (not in
-   this one, whose million-row state slows Python's garbage collector): a
-   first scan, then rescans with nothing changed (best of 3), during which an
-   audit hook counts the MCAP files the process opens (the scan cache's
-   size/mtime means none).
+   this one: after the million-row lake the same rescan took twice as long,
+   why was not profiled): a first scan, then rescans with nothing changed
+   (best of 3), during which an audit hook counts the MCAP files the process
+   opens (the scan cache's size/mtime means none).
 
 Goals: every query < 2 s on 2 cores, point lookup < 50 ms, rescan < 1 s.
 Exits 1 when one is missed. Numbers depend on the machine's load: say so.
@@ -272,7 +272,7 @@ def mcap_folder(cache: Path, n: int) -> Lake:
 
 
 def rescans(lake: Lake) -> list[tuple[str, float, bool, str]]:
-    """``ingest episodes`` first scan, then unchanged rescan: (what, seconds, ok, note)."""
+    """``ingest episodes`` first scan, then unchanged rescans (best of 3): (what, seconds, ok, note)."""
     from affordlake.ingest.episodes import ingest_episodes
 
     for derived in ("meta", "tables", "cache"):  # start from no rows and no scan cache
