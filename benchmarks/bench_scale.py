@@ -287,13 +287,9 @@ def rescans(lake: Lake) -> list[tuple[str, float, bool, str]]:
             opened.append(str(args[0]))
 
     sys.addaudithook(audit)  # cannot be removed; added last, after everything else ran
-    times = []
-    for _ in range(3):
-        t = time.perf_counter()
-        again = ingest_episodes(lake.root, workers=1)  # in-process: any read would be seen
-        times.append(time.perf_counter() - t)
-    rescan_s = min(times)
-    files = opened[:]
+    reports = []  # in-process (workers=1): any read would be seen
+    rescan_s = best(lambda: reports.append(ingest_episodes(lake.root, workers=1)), 3)
+    again, files = reports[-1], opened[:]
     return [
         ("ingest episodes, first scan", first_s, first.added == first.files, first.summary()),
         (
