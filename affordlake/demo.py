@@ -105,10 +105,7 @@ def _train_and_report(lake: Path, seed: int) -> tuple[Path, Path]:
 
     model_dir = lake / "model"
     result = train(lake, model_dir, TrainParams(seed=seed))
-    for name, entry in result.metrics["valid_labels"].items():
-        print(
-            f"{name:8s} macro AUROC {entry['macro_auroc']:.3f} (paper: effects 0.87, actions 0.65)"
-        )
+    print(result.summary())
     html, _ = write_report(lake, model_dir, lake / "reports" / "results")
     print(f"results report: {html}")
     return model_dir, html

@@ -68,7 +68,7 @@ def main() -> int:
                 train(
                     lake.root,
                     model_dir,
-                    TrainParams(labels=k, n_permutations=0, standardized=False),
+                    TrainParams(labels=k, n_permutations=0, variants=False),
                 )
                 break
             except Exception as exc:  # noqa: BLE001 - a label too rare: one fewer

@@ -107,4 +107,29 @@ def episode_row(
         raise ScanError(f"metadata 'object'/'contacts': bad value ({exc})") from None
     if object_row["object_id"] != row["object_id"]:
         raise ScanError("metadata: object.object_id differs from object_id")
+    _check_frame(meta)
     return row, object_row
+
+
+def _check_frame(meta: dict[str, str]) -> None:
+    """The action frame: known, and the same in the ``action_frame`` key and in ``sim``.
+
+    The episodes table keeps it in ``sim_params`` (``schemas/action_frame.py``
+    reads it there), so what the key says must agree with it.
+    """
+    from affordlake.errors import AffordlakeError
+    from affordlake.schemas.action_frame import LEGACY_ACTION_FRAME, action_frame_of
+
+    sim = _json(meta, "sim")
+    if not isinstance(sim, dict):
+        raise ScanError("metadata 'sim': expected a JSON object")
+    try:
+        in_sim = action_frame_of(sim, "metadata 'sim'.action_frame")
+        declared = meta.get("action_frame", LEGACY_ACTION_FRAME)
+        action_frame_of({"action_frame": declared}, "metadata 'action_frame'")
+    except AffordlakeError as exc:
+        raise ScanError(str(exc)) from None
+    if declared != in_sim:
+        raise ScanError(
+            f"metadata 'action_frame' is {declared!r} but 'sim'.action_frame is {in_sim!r}"
+        )

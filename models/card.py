@@ -43,31 +43,66 @@ def canonical_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
 
 
 def valid_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
-    """Per-label AUROC ± fold sd (p-value) on grouped folds, [ungrouped AUROC] beside it."""
+    """Per-label AUROC ± fold sd (p) of the primary protocol, [the paper's protocol] beside it.
+
+    An AUROC below 0.5 (worse than chance) is flagged with "below chance".
+    """
     valid, paper = metrics["valid_labels"], metrics["paper_protocol"]["valid_labels"]
-    header = ["label", "n+", *(f"{s} AUROC ± sd (p) [ungrouped]" for s in SETS)]
+    header = ["label", "n+", *(f"{s} AUROC ± sd (p) [paper's protocol]" for s in SETS)]
     rows = []
     for label in valid["effects"]["per_label"]:
         cells = []
         for s in SETS:
             e = valid[s]["per_label"][label]
             p = "-" if e["p_value"] is None else f"{e['p_value']:.3f}"
+            ungrouped = paper[s]["per_label"][label]["auroc"]
             cells.append(
-                f"{e['auroc']:.2f} ± {e['fold_auroc_sd']:.2f} ({p})"
-                f" [{paper[s]['per_label'][label]['auroc']:.2f}]"
+                f"{e['auroc']:.2f} ± {e['fold_auroc_sd']:.2f} ({p}) [{ungrouped:.2f}]"
+                + _below_chance(e["auroc"], ungrouped)
             )
         rows.append([label, str(valid["effects"]["per_label"][label]["n_positive"]), *cells])
-    macro = [
-        f"{valid[s]['macro_auroc']:.2f} [{paper[s]['macro_auroc']:.2f}]"
-        f" (paper {_fmt(PAPER_MACRO_AUROC[s])})"
-        for s in SETS
+    return header, rows
+
+
+def _below_chance(*aurocs: float) -> str:
+    return " below chance" if min(aurocs) < 0.5 else ""
+
+
+def protocol_blocks(metrics: dict) -> list[tuple[str, dict]]:
+    """(name, valid_labels block) of every protocol metrics.json holds, the paper's first."""
+    blocks = [
+        ("paper's protocol", metrics["paper_protocol"]["valid_labels"]),
+        ("primary (grouped folds)", metrics["valid_labels"]),
     ]
-    rows.append(["macro", "", *macro])
-    if "standardized" in metrics:
-        std = metrics["standardized"]["valid_labels"]
-        rows.append(
-            ["macro, standardised option", "", *(f"{std[s]['macro_auroc']:.2f}" for s in SETS)]
-        )
+    blocks += [(name, v["valid_labels"]) for name, v in metrics.get("variants", {}).items()]
+    return blocks
+
+
+def describe_protocol(protocol: dict) -> str:
+    """One line: 'standardised inputs, gamma 2, C 1, 4 ungrouped folds'."""
+    inputs = "standardised inputs" if protocol["scaling"] == "standard" else "raw units"
+    gamma = protocol["gamma"]
+    gamma = "gamma tuned (inner CV)" if gamma == "tuned" else f"gamma {gamma:g}"
+    return (
+        f"{inputs}, {gamma}, C {protocol['C']:g}, {protocol['n_splits']} {protocol['folds']} folds"
+    )
+
+
+def protocol_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
+    """Fig. 9's macro AUROC [95% CI] under each named protocol, and effects minus actions."""
+    header = ["protocol", "as run", *(f"{s} [95% CI]" for s in SETS), "effects - actions [95% CI]"]
+    rows = []
+    for name, block in protocol_blocks(metrics):
+        cells = []
+        for s in SETS:
+            lo, hi = block[s]["macro_auroc_ci95"]
+            cells.append(f"{block[s]['macro_auroc']:.2f} [{lo:.2f}, {hi:.2f}]")
+        d = block["effects_minus_actions"]
+        lo, hi = d["ci95"]
+        diff = f"{d['macro_auroc_difference']:+.2f} [{lo:+.2f}, {hi:+.2f}]"
+        rows.append([name, describe_protocol(block["protocol"]), *cells, diff])
+    paper = [f"{_fmt(PAPER_MACRO_AUROC[s])}" for s in SETS]
+    rows.append(["paper (Fig. 9)", "standardised inputs, gamma 2, C 1, 4 folds", *paper, "+0.22"])
     return header, rows
 
 
@@ -77,6 +112,10 @@ def canonical_table(metrics: dict) -> str:
 
 def valid_table(metrics: dict) -> str:
     return md_table(*valid_rows(metrics))
+
+
+def protocol_table(metrics: dict) -> str:
+    return md_table(*protocol_rows(metrics))
 
 
 SIMULATED_BANNER = (
@@ -99,8 +138,10 @@ after Sections III-D, V-C and V-D of the paper.
 
 ## What it is
 - One binary C-SVM per valid label (RBF kernel, gamma = {svm["gamma"]}, C = {svm["C"]},
-  features in their own units: metres and quaternion components, not scaled), for each
-  feature set: actions (6), effects (7), combined (13); calibrated to probabilities
+  inputs standardised to mean 0 and variance 1 as in the paper's Sec. V-C: a
+  StandardScaler in the model's Pipeline), for each feature set: actions (6, in the
+  `{info.get("action_frame", "centroid")}` action frame), effects (7), combined (13);
+  calibrated to probabilities
   (sigmoid on out-of-fold decision values, `CalibratedClassifierCV(ensemble=False)`).
   Estimator: `{info["estimator"]}` (exact SVC up to {svm["nystroem_above"]} rows, then
   Nystroem with {svm["nystroem_components"]} components + ridge classifier).
@@ -119,9 +160,14 @@ after Sections III-D, V-C and V-D of the paper.
   permutations per p-value (smallest p = {1 / (params["n_permutations"] + 1):.3f}).
 
 ## Valid-label prediction (Fig. 9)
-AUROC from pooled out-of-fold decision values, folds grouped by episode
-(± sd of the per-fold AUROCs; permutation p-value), with the ungrouped (paper's
-protocol) AUROC in brackets. Paper: effects 0.87, actions 0.65 (macro).
+Macro AUROC under each protocol, with 95% intervals from a bootstrap over episodes;
+the paper's protocol is Sec. V-C exactly (standardised inputs, gamma = 2, C = 1,
+4 stratified folds over answers), the primary the same with folds grouped by episode.
+
+{protocol_table(metrics)}
+
+Per label, primary protocol: AUROC from pooled out-of-fold decision values (± sd of
+the per-fold AUROCs; permutation p-value), the paper's protocol in brackets.
 
 {valid_table(metrics)}
 

@@ -28,7 +28,7 @@ class ClearanceParams:
 
 @dataclass
 class StartClearance:
-    """P(clear | start) for object-centred starts (metres), from simulated tries."""
+    """P(clear | start) for starts in the action frame (metres), from simulated tries."""
 
     starts: np.ndarray  # (samples, 3)
     clear: np.ndarray  # (samples,) bool
@@ -55,16 +55,17 @@ def fit_clearance(
     low: np.ndarray,
     high: np.ndarray,
     seed: int,
+    frame: str,
     params: ClearanceParams | None = None,
 ) -> StartClearance:
-    """Try random starts in [low, high) (object-centred, metres) at random yaws."""
+    """Try random starts in [low, high) (metres, in action frame ``frame``) at random yaws."""
     from affordlake.models.verify import Simulator
 
     params = params or ClearanceParams()
     rng = np.random.default_rng([seed, 0xC1EA2])
     starts = rng.uniform(low, high, size=(params.samples, 3))
     yaws = rng.uniform(-math.pi, math.pi, size=params.samples)
-    sim = Simulator(lake, object_id)
+    sim = Simulator(lake, object_id, frame)
     try:
         clear = np.array([sim.start_is_clear(s, y) for s, y in zip(starts, yaws, strict=True)])
     finally:

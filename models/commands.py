@@ -50,7 +50,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
     add_lake(p, required=False)
     p.add_argument("--episode", metavar="ID", help="an episode of --lake")
-    p.add_argument("--action", metavar="x0,y0,z0,xf,yf,zf", help="metres, object-centred")
+    p.add_argument(
+        "--action",
+        metavar="x0,y0,z0,xf,yf,zf",
+        help="metres, in the model's action frame (model.json)",
+    )
     p.add_argument("--effect", metavar="dx,dy,dz,qx,qy,qz,qw", help="metres, unit quaternion")
     p.add_argument(
         "--features",
@@ -101,14 +105,7 @@ def _train(args: argparse.Namespace) -> int:
         n_permutations=N_PERMUTATIONS if args.permutations is None else args.permutations,
     )
     result = train(args.lake, args.out, params)
-    m = result.metrics["valid_labels"]
-    print(
-        f"trained {len(result.info['labels'])} labels on {result.info['lake']['training_rows']}"
-        f" responses -> {result.out}"
-    )
-    for name, entry in m.items():
-        paper = result.metrics["paper_protocol"]["valid_labels"][name]["macro_auroc"]
-        print(f"  {name:8s} macro AUROC {entry['macro_auroc']:.3f} (ungrouped {paper:.3f})")
+    print(result.summary())
     return 0
 
 
@@ -124,7 +121,7 @@ def _predict(args: argparse.Namespace) -> int:
         if not args.lake:
             raise AffordlakeError("--episode needs --lake DIR")
         check_vocabulary(model, args.lake)
-        action, effect, _ = episode_features(args.lake, args.episode)
+        action, effect, _ = episode_features(args.lake, args.episode, model.action_frame)
     elif args.action and args.effect:
         action = parse_vector(args.action, ACTION_FEATURES, "--action")
         effect = parse_vector(args.effect, EFFECT_FEATURES, "--effect")

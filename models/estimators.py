@@ -1,11 +1,13 @@
-"""The paper's estimators, with every parameter explicit.
+"""The paper's estimators, with every parameter explicit, and the protocols they run under.
 
 Valid labels (Fig. 9): one binary C-SVM per label, RBF kernel, gamma = 2,
-C = 1, on the features' own units (metres, quaternion components): gamma = 2
-is a length scale of about 0.5 in those units, so the features are not
-scaled. Above ``NYSTROEM_ABOVE`` training rows the exact SVC (O(n^2)-O(n^3)
-to fit) is replaced by the same kernel approximated with ``Nystroem`` and a
-ridge classifier (``benchmarks/bench_train.py`` measures the trade).
+C = 1, on inputs "scaled to have mean 0 and variance 1 before training"
+(Sec. V-C): a ``StandardScaler`` in a Pipeline, so it is fitted on the
+training folds only. A :class:`Protocol` names each way of running them
+(scaling, gamma, folds); ``train`` runs the paper's, the grouped primary and
+the variants. Above ``NYSTROEM_ABOVE`` training rows the exact SVC
+(O(n^2)-O(n^3) to fit) is replaced by the same kernel approximated with
+``Nystroem`` and a ridge classifier (``benchmarks/bench_train.py``).
 
 Canonical labels (Table III): multiclass RBF SVM, 1-nearest neighbour and a
 random forest of 10 trees of depth 5, against the most-common baseline.
@@ -13,7 +15,7 @@ random forest of 10 trees of depth 5, against the most-common baseline.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from sklearn.base import ClassifierMixin
 from sklearn.calibration import CalibratedClassifierCV
@@ -31,7 +33,7 @@ from sklearn.svm import SVC
 # approximation is used from there on (see docs/models.md).
 NYSTROEM_ABOVE = 5_000
 CANONICAL_MODELS = ("svm", "nearest_neighbor", "random_forest", "most_common")
-# The documented option: standardised inputs with gamma chosen by inner CV.
+# The tuned_gamma variant: standardised inputs with gamma chosen by inner CV.
 GAMMA_GRID = (0.03, 0.1, 0.3, 1.0)
 
 
@@ -47,6 +49,59 @@ class SVMParams:
 
     def to_json(self) -> dict:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """How a block of metrics.json was run: inputs, gamma, folds (C and n_splits are the run's)."""
+
+    scaling: str = "standard"  # standard (mean 0, variance 1; Sec. V-C) | none (own units)
+    gamma: float | str = 2.0  # the paper's 2, or "tuned" (inner CV over GAMMA_GRID)
+    folds: str = "grouped"  # grouped by episode | ungrouped (stratified rows, the paper's)
+
+    def to_json(self, svm: SVMParams, n_splits: int) -> dict:
+        return {
+            "scaling": self.scaling,
+            "gamma": self.gamma,
+            "C": svm.C,
+            "folds": self.folds,
+            "n_splits": n_splits,
+        }
+
+    @property
+    def grouped(self) -> bool:
+        return self.folds == "grouped"
+
+
+# Sec. V-C exactly: standardised inputs, gamma = 2, C = 1, stratified 4 folds over rows.
+PAPER_PROTOCOL = Protocol("standard", 2.0, "ungrouped")
+# The same with folds grouped by episode, so no test answer's episode is trained on.
+PRIMARY_PROTOCOL = Protocol("standard", 2.0, "grouped")
+VARIANTS = {
+    "raw_units": Protocol("none", 2.0, "grouped"),  # metres and quaternion components
+    "tuned_gamma": Protocol("standard", "tuned", "grouped"),
+}
+
+
+def protocol_svm(
+    protocol: Protocol, params: SVMParams, n_rows: int, random_state: int
+) -> ClassifierMixin:
+    """The per-label classifier a protocol trains."""
+    if protocol.gamma == "tuned":
+        if protocol.scaling != "standard":
+            raise ValueError("a tuned gamma is run on standardised inputs only")
+        return standardized_svm(params, random_state)
+    base = label_svm(replace(params, gamma=float(protocol.gamma)), n_rows, random_state)
+    return scaled(base, protocol.scaling)
+
+
+def scaled(estimator: ClassifierMixin, scaling: str) -> ClassifierMixin:
+    """``estimator`` behind a StandardScaler (fitted with it, on the same rows), or as is."""
+    if scaling == "none":
+        return estimator
+    if scaling != "standard":
+        raise ValueError(f"unknown scaling {scaling!r}")
+    return Pipeline([("scale", StandardScaler()), ("clf", estimator)])
 
 
 def label_svm(params: SVMParams, n_rows: int, random_state: int) -> ClassifierMixin:
@@ -79,7 +134,7 @@ def approximate_svm(params: SVMParams, random_state: int) -> Pipeline:
 
 
 def standardized_svm(params: SVMParams, random_state: int) -> GridSearchCV:
-    """Option: StandardScaler + SVC, gamma picked on the training folds only (inner CV)."""
+    """The tuned_gamma variant: StandardScaler + SVC, gamma picked on the training folds only."""
     pipe = Pipeline([("scale", StandardScaler()), ("svc", SVC(kernel="rbf", C=params.C))])
     return GridSearchCV(
         pipe,
@@ -100,15 +155,21 @@ def calibrated(estimator: ClassifierMixin, cv) -> CalibratedClassifierCV:
 
 
 def canonical_model(
-    name: str, params: SVMParams, random_state: int, n_rows: int = 0
+    name: str, params: SVMParams, random_state: int, n_rows: int = 0, scaling: str = "none"
 ) -> ClassifierMixin:
-    """One of Table III's predictors (the SVM approximated above ``nystroem_above`` rows)."""
+    """One of Table III's predictors (the SVM approximated above ``nystroem_above`` rows).
+
+    ``scaling`` as the protocol says, for every predictor alike (the forest and
+    the baseline do not depend on it).
+    """
     if name == "svm":
-        return label_svm(params, n_rows, random_state)
-    if name == "nearest_neighbor":
-        return KNeighborsClassifier(n_neighbors=1)
-    if name == "random_forest":
-        return RandomForestClassifier(n_estimators=10, max_depth=5, random_state=random_state)
-    if name == "most_common":
-        return DummyClassifier(strategy="most_frequent")
-    raise ValueError(f"unknown canonical model {name!r}")
+        model = label_svm(params, n_rows, random_state)
+    elif name == "nearest_neighbor":
+        model = KNeighborsClassifier(n_neighbors=1)
+    elif name == "random_forest":
+        model = RandomForestClassifier(n_estimators=10, max_depth=5, random_state=random_state)
+    elif name == "most_common":
+        model = DummyClassifier(strategy="most_frequent")
+    else:
+        raise ValueError(f"unknown canonical model {name!r}")
+    return scaled(model, scaling)

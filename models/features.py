@@ -1,7 +1,8 @@
 """The training data models/ learns from: the lake's ``training_set`` query, as arrays.
 
 Features are the paper's (Sec. III-D): the action a = (x0, y0, z0, xf, yf, zf)
-in metres, object-centred; the effect e = (dx, dy, dz, qx, qy, qz, qw), the
+in metres, in the episodes' action frame (``schemas/action_frame.py``: one
+frame per training set); the effect e = (dx, dy, dz, qx, qy, qz, qw), the
 centroid's displacement in metres and the start-to-end rotation as a unit
 quaternion. Three feature sets: actions (6), effects (7), combined (13).
 """
@@ -9,12 +10,17 @@ quaternion. Three feature sets: actions (6), effects (7), combined (13).
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from affordlake.errors import AffordlakeError
+from affordlake.schemas.action_frame import (
+    DEFAULT_ACTION_FRAME,
+    action_frame_of,
+    single_action_frame,
+)
 
 ACTION_FEATURES = ("a_x0", "a_y0", "a_z0", "a_xf", "a_yf", "a_zf")
 EFFECT_FEATURES = ("e_dx", "e_dy", "e_dz", "e_qx", "e_qy", "e_qz", "e_qw")
@@ -42,6 +48,7 @@ class TrainingData:
     vocabulary: list[str]  # every valid label of the lake, in label_order
     labels: np.ndarray  # (n, len(vocabulary)) 0/1
     canonical: np.ndarray  # (n,) canonical label, "" when none
+    action_frame: str = DEFAULT_ACTION_FRAME  # the frame the actions are in
 
     @property
     def n_rows(self) -> int:
@@ -72,7 +79,31 @@ def load_training(lake: Path | str, source: str = "any") -> TrainingData:
     from affordlake.queries.runner import run_query
 
     table = run_query(lake, "training_set", {"source": source})
-    return training_from_table(table, where=str(lake))
+    data = training_from_table(table, where=str(lake))
+    frames = action_frames(lake, "episode_id IN (SELECT episode_id FROM responses)")
+    frame = single_action_frame(frames, f"{lake}: training_set")
+    return replace(data, action_frame=frame)
+
+
+def action_frames(lake, where_sql: str = "TRUE", params: dict | None = None) -> dict[str, int]:
+    """{action frame: episodes} over the lake's episodes that satisfy ``where_sql``.
+
+    Grouped by the ``sim_params`` text first (one value per batch), so a
+    million episodes cost one scan and a handful of JSON parses.
+    """
+    from affordlake.queries.runner import run_sql
+
+    rows = run_sql(
+        lake,
+        f"SELECT sim_params, count(*) AS n FROM episodes WHERE {where_sql} GROUP BY sim_params",
+        params,
+        what="action frames",
+    ).to_pylist()
+    frames: dict[str, int] = {}
+    for r in rows:
+        frame = action_frame_of(r["sim_params"], f"{lake}: episodes.sim_params")
+        frames[frame] = frames.get(frame, 0) + int(r["n"])
+    return frames
 
 
 def training_from_table(table, where: str = "training_set") -> TrainingData:

@@ -17,6 +17,11 @@ import numpy as np
 from affordlake.errors import AffordlakeError
 from affordlake.models.features import ACTION_FEATURES, EFFECT_FEATURES, FEATURE_SETS
 from affordlake.models.train import MODEL_FORMAT
+from affordlake.schemas.action_frame import LEGACY_ACTION_FRAME
+
+# Format 1 (raw-unit SVMs, centroid-frame lakes) still predicts: each skops
+# file holds its whole estimator, scaling included where there is one.
+READABLE_FORMATS = (1, MODEL_FORMAT)
 
 
 @dataclass(frozen=True)
@@ -30,6 +35,11 @@ class LabelModel:
     @property
     def labels(self) -> list[str]:
         return list(self.info["labels"])
+
+    @property
+    def action_frame(self) -> str:
+        """The frame of the actions it was trained on (models before format 2: centroid)."""
+        return str(self.info.get("action_frame", LEGACY_ACTION_FRAME))
 
     def features(self, action: np.ndarray, effect: np.ndarray, feature_set: str) -> np.ndarray:
         """One row of ``feature_set`` from an action (6) and an effect (7), or many rows."""
@@ -80,7 +90,7 @@ def read_info(model_dir: Path) -> dict:
         info = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise AffordlakeError(f"{path}: not valid JSON ({exc})") from None
-    if info.get("format") != MODEL_FORMAT:
+    if info.get("format") not in READABLE_FORMATS:
         raise AffordlakeError(f"{path}: unknown model format {info.get('format')!r}")
     return info
 
@@ -125,17 +135,30 @@ def predict_labels(model_dir: Path | str, action, effect, feature_set: str = "co
     return {"probabilities": probs, "best": best, "feature_set": feature_set}
 
 
-def episode_features(lake: Path | str, episode_id: str) -> tuple[np.ndarray, np.ndarray, str]:
-    """The action, effect and object of one lake episode (or a one-line error)."""
-    from affordlake.queries.runner import run_sql
+def episode_features(
+    lake: Path | str, episode_id: str, frame: str | None = None
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """The action, effect and object of one lake episode (or a one-line error).
 
-    columns = ", ".join(["object_id", *FEATURE_SETS["combined"]])
+    With ``frame`` (a model's action frame), an episode of another frame is refused:
+    its action's numbers mean other positions.
+    """
+    from affordlake.queries.runner import run_sql
+    from affordlake.schemas.action_frame import action_frame_of
+
+    columns = ", ".join(["object_id", "sim_params", *FEATURE_SETS["combined"]])
     rows = run_sql(
         lake, f"SELECT {columns} FROM episodes WHERE episode_id = $id", {"id": episode_id}
     ).to_pylist()  # a point lookup: the store prunes files, not a scan of every episode
     if not rows:
         raise AffordlakeError(f"--episode {episode_id!r}: no such episode in {lake}")
     row = rows[0]
+    found = action_frame_of(row["sim_params"])
+    if frame is not None and found != frame:
+        raise AffordlakeError(
+            f"--episode {episode_id!r}: its action is in the {found} frame, the model was"
+            f" trained on {frame}-frame actions"
+        )
     return (
         np.array([row[c] for c in ACTION_FEATURES], float),
         np.array([row[c] for c in EFFECT_FEATURES], float),

@@ -23,6 +23,7 @@ from affordlake.models.card import (
     SIMULATED_BANNER,
     canonical_rows,
     md_table,
+    protocol_rows,
     valid_rows,
 )
 
@@ -42,14 +43,33 @@ FIGURES = (
     ("cooccurrence", "Fig. 6: co-occurrence of valid labels"),
     ("cp_matrix", "Fig. 7: conditional-probability matrix"),
     ("hierarchy", "Fig. 8: label hierarchies at two CP thresholds"),
-    ("fig9_roc", "Fig. 9: ROC of the per-label SVMs (grouped folds)"),
-    ("fig9_roc_paper_protocol", "Fig. 9, paper's protocol (ungrouped folds)"),
+    ("fig9_roc_paper_protocol", "Fig. 9, the paper's protocol (standardised, ungrouped folds)"),
+    ("fig9_roc", "Fig. 9, primary protocol (standardised, folds grouped by episode)"),
 )
 PAPER_NOTES = {
     "label_frequencies": "Paper: 57% of responses gave at most one valid label.",
-    "cp_matrix": "Paper: CP(knock, touch) = 0.93.",
-    "fig9_roc": "Paper: macro AUROC effects 0.87, actions 0.65.",
+    "cp_matrix": "Paper (Fig. 7): 93% of the responses that list knock also list touch,"
+    " P(touch | knock) = 0.93; in this project's notation CP(a, b) = P(a | b) that is"
+    " CP(touch, knock), the cell a = touch, b = knock.",
+    "fig9_roc_paper_protocol": "Paper: macro AUROC effects 0.87, actions 0.65.",
 }
+# The paper's figures for the dataset fidelity table (Table III's "most common").
+PAPER_OUTCOMES = {"nothing_share": "0.33"}
+# What the simulated crowd perceives (survey/perception.py, survey/crowd_model.py).
+SIMULATED_LIMITS = (
+    "With source = simulated, the labels are what affordlake's simulated crowd perceives"
+    " from each episode's logged cues (survey/perception.py: contact, travel, tilt, turn,"
+    " speed, how long the hand followed the object, the gripper's gap), through thresholds"
+    " drawn per simulated person (survey/crowd_model.py). So the comparison of effects and"
+    " actions measures how well each feature set predicts those cues, which are mostly"
+    " functions of the effect: it says the pipeline can recover a labeling function that"
+    " is there, not that people perceive affordances through effects. What would change"
+    " with people: labels from what a video shows (occlusion, camera angle, frame rate) and"
+    ' not from exact poses; words a rule does not produce ("failed to pick up"); per-'
+    "person vocabulary and attention, which the crowd draws from a few fixed distributions;"
+    " disagreement that follows the episode rather than independent noise; and base rates"
+    " of nothing and miss that the crowd's constants set."
+)
 
 
 def _dataset_rows(lake: Lake, info: dict) -> tuple[list[str], list[list[str]]]:
@@ -86,6 +106,34 @@ def _table_ii_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
     return ["metric", "value", "this lake", "paper"], rows
 
 
+def _fidelity_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
+    """The episode_outcomes query, per object and overall, beside the paper where it has a figure."""
+    from affordlake.queries.runner import run_query
+
+    def share(v) -> str:
+        return "-" if v is None else f"{v:.2f}"
+
+    header = ["action frame", "object", "episodes", "contact", "moved > 1 cm", "tipped > 45°",
+              "answers", "canonical nothing (paper)", "canonical miss"]  # fmt: skip
+    rows = []
+    for r in run_query(lake.root, "episode_outcomes").to_pylist():
+        paper = PAPER_OUTCOMES["nothing_share"] if r["object_id"] == "all" else "-"
+        rows.append(
+            [
+                r["action_frame"],
+                r["object_id"],
+                str(r["episodes"]),
+                share(r["contact_share"]),
+                share(r["moved_share"]),
+                share(r["tipped_share"]),
+                str(r["answers"]),
+                f"{share(r['nothing_share'])} ({paper})",
+                share(r["miss_share"]),
+            ]
+        )
+    return header, rows
+
+
 def _figures(lake: Lake, metrics: dict, folder: Path) -> dict[str, Path]:
     """Every figure as PNG in ``folder``: Figs. 5-8 from the queries, Fig. 9 from the metrics."""
     import matplotlib.pyplot as plt
@@ -95,11 +143,15 @@ def _figures(lake: Lake, metrics: dict, folder: Path) -> dict[str, Path]:
 
     paths = {p.stem: p for p in write_plots(lake.root, "all", folder) if p.suffix == ".png"}
     for stem, valid, title in (
-        ("fig9_roc", metrics["valid_labels"], "Valid-label SVMs, folds grouped by episode"),
+        (
+            "fig9_roc",
+            metrics["valid_labels"],
+            "Valid-label SVMs, standardised, folds grouped by episode",
+        ),
         (
             "fig9_roc_paper_protocol",
             metrics["paper_protocol"]["valid_labels"],
-            "Valid-label SVMs, ungrouped folds (the paper's protocol)",
+            "Valid-label SVMs, the paper's protocol (standardised, ungrouped folds)",
         ),
     ):
         fig = roc_figure(valid, title)
@@ -155,8 +207,10 @@ def write_report(
     simulated = "simulated" in sources
     sections = [
         ("Dataset", _dataset_rows(lake, info)),
+        ("Dataset fidelity", _fidelity_rows(lake)),
         ("Participants (Table II)", _table_ii_rows(lake)),
-        ("Valid-label prediction (Fig. 9)", valid_rows(metrics)),
+        ("Valid-label prediction (Fig. 9) under each protocol", protocol_rows(metrics)),
+        ("Valid-label prediction per label (primary protocol)", valid_rows(metrics)),
         ("Canonical-label prediction (Table III, accuracy)", canonical_rows(metrics)),
     ]
     provenance = (
@@ -190,15 +244,26 @@ def write_report(
     md += [provenance, ""]
     parts.append(f"<p>{html.escape(provenance)}</p>")
     notes = {
-        "Valid-label prediction (Fig. 9)": "Pooled out-of-fold AUROC, folds grouped by episode,"
-        " ± sd of the per-fold AUROCs, permutation p-value; [ungrouped folds, the paper's"
-        " protocol]. The paper's SVMs used gamma = 2, C = 1; here on the features' own units"
-        " (metres, quaternion components), with the standardised-inputs option (gamma by inner"
-        " CV) beside it. Ungrouped folds score higher: an episode's several answers share one"
-        " feature vector, so a test answer's copies sit in the training folds.",
+        "Dataset fidelity": "What the episodes did to the objects (query episode_outcomes),"
+        " per object and overall. The paper gives no contact shares; Sec. IV-A chose the"
+        " volumes so the robot 'will often touch the object by the end of the action'. Its"
+        " Table III puts the canonical 'nothing' share at 0.33.",
+        "Valid-label prediction (Fig. 9) under each protocol": "Macro AUROC (mean over the"
+        " modelled labels of the pooled out-of-fold AUROC) with a 95% interval from 1,000"
+        " bootstrap resamples of episodes; the last column is effects minus actions with its"
+        " paired interval. The paper's protocol is Sec. V-C as written: inputs scaled to mean"
+        " 0 and variance 1 (fitted on the training folds), RBF gamma = 2, C = 1, 4 stratified"
+        " folds over answers. The primary protocol groups the folds by episode: an episode's"
+        " several answers share one feature vector, so ungrouped folds put a test answer's"
+        " copies in the training folds. raw_units: no scaling (metres, quaternion"
+        " components); tuned_gamma: gamma chosen by an inner CV.",
+        "Valid-label prediction per label (primary protocol)": "Pooled out-of-fold AUROC ±"
+        " sd of the per-fold AUROCs, permutation p-value; [the paper's protocol]. 'below"
+        " chance' flags an AUROC under 0.5.",
         "Canonical-label prediction (Table III, accuracy)": "Out-of-fold accuracy over the"
-        " responses whose canonical label is one of the top canonical labels, folds grouped"
-        " by episode; the paper's value in brackets.",
+        " responses whose canonical label is one of the top canonical labels, primary"
+        " protocol (standardised inputs, folds grouped by episode); the paper's value in"
+        " brackets.",
     }
     for title, (header, rows) in sections:
         md += [f"## {title}", ""]
@@ -208,6 +273,11 @@ def write_report(
             parts.append(f"<p class='note'>{html.escape(notes[title])}</p>")
         md += [md_table(header, rows), ""]
         parts.append(_html_table(header, rows))
+    if simulated:
+        title = "What simulated labels can and cannot show"
+        md += [f"## {title}", "", SIMULATED_LIMITS, ""]
+        parts.append(f"<h2 id='simulated-limits'>{html.escape(title)}</h2>")
+        parts.append(f"<p>{html.escape(SIMULATED_LIMITS)}</p>")
     md += ["## Figures", ""]
     parts.append("<h2>Figures</h2>")
     for stem, caption in FIGURES:

@@ -20,19 +20,31 @@ from affordlake.models.cem import CEMParams, cem_maximize
 from affordlake.models.clearance import fit_clearance
 from affordlake.models.features import ACTION_FEATURES, EFFECT_FEATURES
 from affordlake.models.forward import choose_forward, forward_inputs
+from affordlake.schemas.action_frame import SUPPORT, action_frame_of
 
 TRIALS = 4  # simulated episodes per chosen action under --verify
 
 
-def _episodes(lake: Lake):
+def _episodes(lake: Lake, frame: str):
+    """The lake's episodes whose actions are in ``frame`` (the model's): others are left out.
+
+    Another frame's actions are other positions, so neither the forward model
+    nor the search box may use them.
+    """
     from affordlake.tables import read_table
 
     table = read_table(
         lake, "episodes", ["object_id", "sim_params", *ACTION_FEATURES, *EFFECT_FEATURES]
     )
-    if table.num_rows == 0:
-        raise AffordlakeError(f"{lake.root}: no episodes (run `affordlake ingest episodes`)")
     cols = {c: table.column(c).to_pylist() for c in table.column_names}
+    frames = {s: action_frame_of(s) for s in set(cols["sim_params"])}
+    keep = [i for i, s in enumerate(cols["sim_params"]) if frames[s] == frame]
+    if not keep:
+        raise AffordlakeError(
+            f"{lake.root}: no episodes in the {frame} action frame the model was trained in"
+            " (run `affordlake ingest episodes`, or use the lake the model came from)"
+        )
+    cols = {c: [v[i] for i in keep] for c, v in cols.items()}
     objects = np.array(cols["object_id"], dtype=object)
     actions = np.column_stack([np.asarray(cols[c], float) for c in ACTION_FEATURES])
     effects = np.column_stack([np.asarray(cols[c], float) for c in EFFECT_FEATURES])
@@ -40,11 +52,20 @@ def _episodes(lake: Lake):
 
 
 def action_box(sim_params: str) -> tuple[np.ndarray, np.ndarray]:
-    """The start and end cubes the lake's actions were drawn from, as (low, high) of 6."""
-    space = json.loads(sim_params)["action_space"]
-    c = np.concatenate([space["start_center"], space["end_center"]])
-    half = np.concatenate([space["start_size"], space["end_size"]]) / 2
-    return c - half, c + half
+    """The start and end cubes the lake's actions were drawn from, as (low, high) of 6.
+
+    In the support frame the cubes are cut at the table clearance, as the
+    episodes' re-draws cut them (``sim_logger.episode``).
+    """
+    from affordlake.sim_logger.actions import ActionSpace, low_box
+    from affordlake.sim_logger.episode import MIN_TOOL_HEIGHT_M
+
+    params = json.loads(sim_params)
+    space = ActionSpace(**{k: tuple(v) for k, v in params["action_space"].items()})
+    floor = -np.inf
+    if action_frame_of(params) == SUPPORT:
+        floor = float(params.get("min_tool_height_m", MIN_TOOL_HEIGHT_M))
+    return low_box(space, floor)
 
 
 def _is_round(lake: Lake, object_id: str) -> bool:
@@ -78,7 +99,8 @@ def select_action(
     model = load_model(model_dir)
     model.check_label(label)
     check_vocabulary(model, lake.root)
-    objects, actions, effects, sim_params = _episodes(lake)
+    frame = model.action_frame
+    objects, actions, effects, sim_params = _episodes(lake, frame)
     known = sorted(set(objects.tolist()))
     if object_id not in known:
         raise AffordlakeError(
@@ -87,7 +109,7 @@ def select_action(
     forward = choose_forward(objects, actions, effects, seed)
     first = int(np.flatnonzero(objects == object_id)[0])
     low, high = action_box(sim_params[first])
-    clearance = fit_clearance(lake, object_id, low[:3], high[:3], seed)
+    clearance = fit_clearance(lake, object_id, low[:3], high[:3], seed, frame)
 
     def label_probability(candidates: np.ndarray) -> np.ndarray:
         samples = forward.model.samples(forward_inputs([object_id] * len(candidates), candidates))
@@ -118,6 +140,7 @@ def select_action(
         "object_id": object_id,
         "label": label,
         "feature_set": feature_set,
+        "action_frame": frame,
         "forward_model": {
             "chosen": forward.chosen,
             "held_out_rmse": forward.held_out_rmse,

@@ -14,7 +14,7 @@ import json
 import platform
 import shutil
 import tempfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,22 +23,29 @@ from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.models.estimators import (
     CANONICAL_MODELS,
+    PAPER_PROTOCOL,
+    PRIMARY_PROTOCOL,
+    VARIANTS,
+    Protocol,
     SVMParams,
     calibrated,
     canonical_model,
-    label_svm,
-    standardized_svm,
+    protocol_svm,
 )
 from affordlake.models.features import FEATURE_SETS, UNITS, TrainingData, load_training
 from affordlake.models.validation import (
+    BOOTSTRAP_RESAMPLES,
     canonical_accuracy,
+    episode_resample_weights,
+    interval95,
     label_cv,
     macro_roc,
     make_splits,
     permutation_p,
+    weighted_auroc,
 )
 
-MODEL_FORMAT = 1
+MODEL_FORMAT = 2  # 2: standardised inputs (a Pipeline), action_frame, protocol
 # 49 permutations resolve p down to 0.02 and keep `train` on the demo lake
 # under a minute on 2 cores (99 took ~150 CPU-s); 999 (p down to 0.001) cost
 # twenty times that: `--permutations 999`.
@@ -54,7 +61,8 @@ class TrainParams:
     seed: int = 0
     n_splits: int = 4
     n_permutations: int = N_PERMUTATIONS
-    standardized: bool = True  # also report the standardised-inputs option
+    variants: bool = True  # also run the variant protocols (raw units, tuned gamma)
+    bootstrap: int = BOOTSTRAP_RESAMPLES  # episode resamples per 95% interval
     source: str = "any"  # training_set's source filter
     n_jobs: int = 2  # worker processes (results do not depend on it)
     svm: SVMParams = field(default_factory=SVMParams)
@@ -120,16 +128,23 @@ def check_size(data: TrainingData, n_splits: int) -> None:
 
 
 def _one_label(
-    data: TrainingData, name: str, label: str, params: TrainParams, grouped: bool, permute: bool
+    data: TrainingData,
+    name: str,
+    label: str,
+    params: TrainParams,
+    protocol: Protocol,
+    permute: bool,
 ):
     """CV (and the permutation p-value) of one label on one feature set: a parallel task."""
     X, y = data.X(name), data.y(label)
-    estimator = label_svm(params.svm, data.n_rows, params.seed)
-    splits = make_splits(y, data.episode_ids, params.n_splits, params.seed, grouped)
+    estimator = protocol_svm(protocol, params.svm, data.n_rows, params.seed)
+    splits = make_splits(y, data.episode_ids, params.n_splits, params.seed, protocol.grouped)
     result = label_cv(estimator, X, y, splits)
     entry = result.to_json(DIGITS)
     entry["n_positive"] = int(y.sum())
     entry["p_value"] = None
+    if protocol.gamma == "tuned":
+        entry["gamma_per_fold"] = [float(e.best_params_["svc__gamma"]) for e in result.estimators]
     if permute and params.n_permutations:
         p = permutation_p(estimator, X, y, splits, params.n_permutations, params.seed)
         entry["p_value"] = round(p, DIGITS)
@@ -138,75 +153,66 @@ def _one_label(
 
 
 def _valid_label_metrics(
-    data: TrainingData, labels: list[str], params: TrainParams, grouped: bool
+    data: TrainingData,
+    labels: list[str],
+    params: TrainParams,
+    protocol: Protocol,
+    permute: bool = False,
 ) -> tuple[dict, dict]:
-    """Per feature set: macro AUROC/ROC and per-label results; and the Youden thresholds.
+    """One protocol's block: per feature set macro AUROC (95% CI), ROC and per-label results.
 
-    Permutation p-values are computed on the grouped folds only (the primary
-    protocol); the ungrouped run reports ``p_value: null``.
+    Also the Youden thresholds (decision values) per feature set. The
+    intervals bootstrap episodes over the out-of-fold scores (the models are
+    not refitted); the same resamples serve every feature set, so the
+    effects-minus-actions difference gets its own paired interval.
     """
     from joblib import Parallel, delayed
 
     tasks = [(name, label) for name in FEATURE_SETS for label in labels]
     done = Parallel(n_jobs=params.n_jobs)(
-        delayed(_one_label)(data, name, label, params, grouped, grouped) for name, label in tasks
+        delayed(_one_label)(data, name, label, params, protocol, permute) for name, label in tasks
     )
-    out, thresholds = {}, {}
+    weights = episode_resample_weights(data.episode_ids, params.bootstrap, params.seed)
+    block: dict = {"protocol": protocol.to_json(params.svm, params.n_splits)}
+    thresholds, resampled = {}, {}
     for name in FEATURE_SETS:
         results = {lb: r for n, lb, r, _ in done if n == name}
-        out[name] = {
+        resampled[name] = np.nanmean(
+            [weighted_auroc(data.y(lb), r.scores, weights) for lb, r in results.items()], axis=0
+        )
+        block[name] = {
             **macro_roc(results, DIGITS),
+            "macro_auroc_ci95": interval95(resampled[name], DIGITS),
             "per_label": {lb: e for n, lb, _, e in done if n == name},
         }
         thresholds[name] = {label: r.threshold for label, r in results.items()}
-    return out, thresholds
-
-
-def _one_standardized(data: TrainingData, name: str, label: str, params: TrainParams):
-    y = data.y(label)
-    splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
-    r = label_cv(standardized_svm(params.svm, params.seed), data.X(name), y, splits)
-    gammas = [float(e.best_params_["svc__gamma"]) for e in r.estimators]
-    r.estimators = []
-    return name, label, r, gammas
-
-
-def _standardized_metrics(data: TrainingData, labels: list[str], params: TrainParams) -> dict:
-    """The documented option: standardised inputs, gamma from an inner CV (grouped outer folds)."""
-    from joblib import Parallel, delayed
-
-    done = Parallel(n_jobs=params.n_jobs)(
-        delayed(_one_standardized)(data, name, label, params)
-        for name in FEATURE_SETS
-        for label in labels
-    )
-    out = {}
-    for name in FEATURE_SETS:
-        results = {lb: r for n, lb, r, _ in done if n == name}
-        out[name] = {
-            "macro_auroc": macro_roc(results, DIGITS)["macro_auroc"],
-            "per_label": {
-                lb: {"auroc": round(r.auroc, DIGITS), "gamma_per_fold": g}
-                for n, lb, r, g in done
-                if n == name
-            },
-        }
-    return out
+    block["effects_minus_actions"] = {
+        "macro_auroc_difference": round(
+            block["effects"]["macro_auroc"] - block["actions"]["macro_auroc"], DIGITS
+        ),
+        "ci95": interval95(resampled["effects"] - resampled["actions"], DIGITS),
+    }
+    block["bootstrap"] = {"unit": "episode", "resamples": params.bootstrap}
+    return block, thresholds
 
 
 def _canonical_metrics(
-    data: TrainingData, canonical: list[str], params: TrainParams, grouped: bool
+    data: TrainingData, canonical: list[str], params: TrainParams, protocol: Protocol
 ) -> dict:
     rows = np.isin(data.canonical, canonical)
     y = data.canonical[rows].astype(str)
-    splits = make_splits(y, data.episode_ids[rows], params.n_splits, params.seed, grouped)
-    out = {}
+    splits = make_splits(y, data.episode_ids[rows], params.n_splits, params.seed, protocol.grouped)
+    out: dict = {"protocol": protocol.to_json(params.svm, params.n_splits)}
+    svm = replace(params.svm, gamma=float(protocol.gamma))
     for name in FEATURE_SETS:
         X = data.X(name)[rows]
         scores = {
             model: round(
                 canonical_accuracy(
-                    canonical_model(model, params.svm, params.seed, len(y)), X, y, splits
+                    canonical_model(model, svm, params.seed, len(y), protocol.scaling),
+                    X,
+                    y,
+                    splits,
                 ),
                 DIGITS,
             )
@@ -218,24 +224,34 @@ def _canonical_metrics(
 
 
 def evaluate(data: TrainingData, labels: list[str], canonical: list[str], params: TrainParams):
-    """metrics.json's content, and the per-label decision thresholds (grouped folds)."""
-    valid, thresholds = _valid_label_metrics(data, labels, params, grouped=True)
-    paper_valid, _ = _valid_label_metrics(data, labels, params, grouped=False)
+    """metrics.json's content, and the per-label decision thresholds (the primary protocol).
+
+    ``valid_labels``/``canonical``: the paper's protocol with folds grouped by
+    episode (permutation p-values here); ``paper_protocol``: Sec. V-C exactly
+    (ungrouped folds); ``variants``: raw units, and gamma tuned by inner CV.
+    """
+    valid, thresholds = _valid_label_metrics(data, labels, params, PRIMARY_PROTOCOL, True)
+    paper_valid, _ = _valid_label_metrics(data, labels, params, PAPER_PROTOCOL)
     metrics = {
         "valid_labels": valid,
-        "canonical": _canonical_metrics(data, canonical, params, grouped=True),
+        "canonical": _canonical_metrics(data, canonical, params, PRIMARY_PROTOCOL),
         "paper_protocol": {
             "valid_labels": paper_valid,
-            "canonical": _canonical_metrics(data, canonical, params, grouped=False),
+            "canonical": _canonical_metrics(data, canonical, params, PAPER_PROTOCOL),
         },
     }
-    if params.standardized:
-        metrics["standardized"] = {"valid_labels": _standardized_metrics(data, labels, params)}
+    if params.variants:
+        metrics["variants"] = {}
+        for name, protocol in VARIANTS.items():
+            entry = {"valid_labels": _valid_label_metrics(data, labels, params, protocol)[0]}
+            if protocol.gamma != "tuned":  # Table III's models have no gamma search
+                entry["canonical"] = _canonical_metrics(data, canonical, params, protocol)
+            metrics["variants"][name] = entry
     return metrics, thresholds
 
 
 def fit_final(data: TrainingData, labels: list[str], canonical: list[str], params: TrainParams):
-    """The models on all rows: calibrated per-label SVMs and Table III's predictors."""
+    """The models on all rows, under the primary protocol: calibrated per-label SVMs, Table III's."""
     valid, canon = {}, {}
     for name in FEATURE_SETS:
         X = data.X(name)
@@ -243,12 +259,13 @@ def fit_final(data: TrainingData, labels: list[str], canonical: list[str], param
         for label in labels:
             y = data.y(label)
             splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
-            base = label_svm(params.svm, data.n_rows, params.seed)
+            base = protocol_svm(PRIMARY_PROTOCOL, params.svm, data.n_rows, params.seed)
             valid[name][label] = calibrated(base, splits).fit(X, y)
         rows = np.isin(data.canonical, canonical)
         y = data.canonical[rows].astype(str)
+        scaling = PRIMARY_PROTOCOL.scaling
         canon[name] = {
-            model: canonical_model(model, params.svm, params.seed, len(y)).fit(X[rows], y)
+            model: canonical_model(model, params.svm, params.seed, len(y), scaling).fit(X[rows], y)
             for model in CANONICAL_MODELS
         }
     return valid, canon
@@ -285,6 +302,29 @@ class TrainResult:
     metrics: dict
     info: dict
 
+    def summary(self) -> str:
+        """What `train` prints: macro AUROC with its interval, per protocol, beside the paper."""
+        m = self.metrics
+        lines = [
+            f"trained {len(self.info['labels'])} labels on {self.info['lake']['training_rows']}"
+            f" responses ({self.info['action_frame']} action frame) -> {self.out}",
+            "macro AUROC [95% CI, episodes bootstrapped]; paper: effects 0.87, actions 0.65",
+        ]
+        blocks = [("primary (standardised, grouped folds)", m["valid_labels"])]
+        blocks.append(("paper's protocol (ungrouped folds)", m["paper_protocol"]["valid_labels"]))
+        blocks += [(name, v["valid_labels"]) for name, v in m.get("variants", {}).items()]
+        for title, block in blocks:
+            lines.append(f"  {title}:")
+            for name in FEATURE_SETS:
+                lo, hi = block[name]["macro_auroc_ci95"]
+                lines.append(f"    {name:8s} {block[name]['macro_auroc']:.3f} [{lo:.3f}, {hi:.3f}]")
+            d = block["effects_minus_actions"]
+            lo, hi = d["ci95"]
+            lines.append(
+                f"    effects - actions {d['macro_auroc_difference']:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+            )
+        return "\n".join(lines)
+
 
 def train(lake_root: Path | str, out: Path | str, params: TrainParams | None = None) -> TrainResult:
     """Train on the lake's training_set and write the model folder (replaced whole)."""
@@ -307,6 +347,8 @@ def train(lake_root: Path | str, out: Path | str, params: TrainParams | None = N
         "labels": labels,
         "canonical_labels": canonical,
         "features": {name: list(cols) for name, cols in FEATURE_SETS.items()},
+        "action_frame": data.action_frame,
+        "protocol": PRIMARY_PROTOCOL.to_json(params.svm, params.n_splits),
         "units": UNITS,
         "lake": {
             "path": str(lake.root.resolve()),

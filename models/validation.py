@@ -127,3 +127,45 @@ def canonical_accuracy(estimator, X: np.ndarray, y: np.ndarray, splits: Splits) 
     for train, test in splits:
         predicted[test] = clone(estimator).fit(X[train], y[train]).predict(X[test])
     return float(accuracy_score(y.astype(str), predicted.astype(str)))
+
+
+BOOTSTRAP_RESAMPLES = 1000
+
+
+def episode_resample_weights(groups: np.ndarray, n_resamples: int, seed: int) -> np.ndarray:
+    """(n_resamples, n) row weights: each row counts as often as its episode was redrawn.
+
+    The bootstrap's unit is the episode, not the answer: an episode's answers
+    share one feature vector and one set of out-of-fold scores, so
+    resampling answers would treat them as independent and narrow the
+    interval.
+    """
+    _, inverse = np.unique(np.asarray(groups).astype(str), return_inverse=True)
+    n_episodes = int(inverse.max()) + 1 if len(inverse) else 0
+    rng = np.random.default_rng([seed, 0xB0075])
+    draws = rng.integers(0, n_episodes, size=(n_resamples, n_episodes))
+    counts = np.stack([np.bincount(d, minlength=n_episodes) for d in draws]).astype(float)
+    return counts[:, inverse]
+
+
+def weighted_auroc(y: np.ndarray, scores: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """AUROC under each row of ``weights`` (one resample each); ties count a half.
+
+    The Mann-Whitney form: with all weights 1 it equals ``roc_auc_score``.
+    NaN where a resample has no positive or no negative row.
+    """
+    order = np.argsort(scores, kind="stable")
+    s, yy, w = scores[order], np.asarray(y)[order] == 1, np.atleast_2d(weights)[:, order]
+    starts = np.flatnonzero(np.r_[True, s[1:] != s[:-1]])  # one block per tied score
+    pos = np.add.reduceat(w * yy, starts, axis=1)
+    neg = np.add.reduceat(w * ~yy, starts, axis=1)
+    below = np.cumsum(neg, axis=1) - neg  # negatives scored strictly lower
+    total = pos.sum(axis=1) * neg.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, (pos * (below + 0.5 * neg)).sum(axis=1) / total, np.nan)
+
+
+def interval95(samples: np.ndarray, digits: int = 6) -> list[float]:
+    """The 2.5 and 97.5 percentiles of bootstrap samples (NaN resamples left out)."""
+    lo, hi = np.nanpercentile(samples, [2.5, 97.5])
+    return [round(float(lo), digits), round(float(hi), digits)]

@@ -8,8 +8,10 @@
    trajectory and contacts (``survey.perception``); the label is called true
    when most of the panel perceives it.
 
-The base rate uses the same two judges on the lake's own episodes of the
-object, whose actions were drawn at random.
+The base rate uses the same two judges on random-action episodes of the
+object: the lake's own (in the model's action frame), topped up with fresh
+physics-only ones to at least ``BASE_RATE_EPISODES``, so a lift is never
+measured against a handful.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from affordlake.lake import Lake
 
 PANEL = 5  # simulated people per episode; the label needs a majority
 VERIFY_SEED_OFFSET = 1_000_003  # verification episodes draw yaws apart from the lake's
+BASE_SEED_OFFSET = 2_000_003  # and the fresh base-rate episodes apart from both
+BASE_RATE_EPISODES = 20  # random episodes of the object the base rate needs at least
 
 
 @dataclass
@@ -75,7 +79,7 @@ def _log_of(record, spec):
 class Simulator:
     """One PyBullet client (physics only) that runs given actions on one object."""
 
-    def __init__(self, lake: Lake, object_id: str) -> None:
+    def __init__(self, lake: Lake, object_id: str, frame: str) -> None:
         from affordlake.sim_logger.catalog import load_catalog, select
         from affordlake.sim_logger.collision import collision_model
         from affordlake.sim_logger.episode import SimParams
@@ -83,13 +87,16 @@ class Simulator:
 
         self.spec = select(load_catalog(), [object_id])[0]
         self.model = collision_model(self.spec, lake.cache_dir)
-        self.params = replace(SimParams(), video=False)
+        self.params = replace(SimParams(), video=False, action_frame=frame)
         self.client = connect("tiny")
         self._scene = None  # the world start_is_clear checks in (run() builds its own)
         self._centroid = np.zeros(3)  # where that world's object rests
 
-    def run(self, action: np.ndarray, seed: int, index: int):
-        """(effect, log) of one episode, or None when the action cannot start clear at this yaw."""
+    def run(self, action: np.ndarray | None, seed: int, index: int):
+        """(effect, log) of one episode, or None when the action cannot start clear at this yaw.
+
+        ``action=None`` draws a random one, as ``affordlake simulate`` does.
+        """
         from affordlake.sim_logger.episode import EpisodeFailure, run_episode
 
         self._scene = None
@@ -102,13 +109,15 @@ class Simulator:
         return rec.effect, _log_of(rec, self.spec)
 
     def start_is_clear(self, start: np.ndarray, yaw: float) -> bool:
-        """Would an episode with this object-centred start begin, the object at ``yaw``?
+        """Would an episode with this start (action frame) begin, the object at ``yaw``?
 
-        The episode's own test: the start within IK reach, and the arm there
-        at least ``clearance_m`` from the object (arm moved from its park pose).
+        The episode's own test: above the table clearance, within IK reach,
+        and the arm there at least ``clearance_m`` from the object (arm moved
+        from its park pose).
         """
         import pybullet as p
 
+        from affordlake.sim_logger.actions import frame_origin
         from affordlake.sim_logger.episode import arm_is_clear, reach_error
         from affordlake.sim_logger.poses import quat_mul
         from affordlake.sim_logger.robot import PARK_POSE
@@ -133,8 +142,11 @@ class Simulator:
             tuple(map(float, q)),
             physicsClientId=self.client,
         )
+        target = frame_origin(self.params.action_frame, centroid) + start
+        if target[2] < self.params.min_tool_height_m:
+            return False
         scene.robot.reset(PARK_POSE)
-        if reach_error(scene.robot, centroid + start) > self.params.ik_tolerance_m:
+        if reach_error(scene.robot, target) > self.params.ik_tolerance_m:
             return False
         return arm_is_clear(scene, self.params)
 
@@ -157,7 +169,7 @@ def verify_actions(
     """Simulate each action ``trials`` times (new random yaws) and judge every episode."""
     from affordlake.survey.perception import cues_from_log
 
-    sim = Simulator(lake, object_id)
+    sim = Simulator(lake, object_id, model.action_frame)
     panel = crowd_panel(seed)
     threshold = model.threshold(label, "effects")
     effect_hits = crowd_hits = ran = failed = 0
@@ -193,33 +205,65 @@ def verify_actions(
 
 
 @lru_cache(maxsize=32)
-def _object_episodes(root: str, object_id: str) -> tuple[np.ndarray, list]:
-    """(effects, cues) of the lake's episodes of one object, read once per process."""
+def _object_episodes(root: str, object_id: str, frame: str) -> tuple[np.ndarray, list]:
+    """(effects, cues) of the lake's episodes of one object in one frame, read once per process."""
     from affordlake.models.features import EFFECT_FEATURES
     from affordlake.queries.runner import run_sql
+    from affordlake.schemas.action_frame import action_frame_of
     from affordlake.survey.perception import episode_cues
 
-    columns = ", ".join(["mcap_path", *EFFECT_FEATURES])
+    columns = ", ".join(["mcap_path", "sim_params", *EFFECT_FEATURES])
     rows = run_sql(
         Lake(Path(root)),
         f"SELECT {columns} FROM episodes WHERE object_id = $object ORDER BY episode_id",
         {"object": object_id},
     ).to_pylist()
+    rows = [r for r in rows if action_frame_of(r["sim_params"]) == frame]
     effects = np.array([[r[c] for c in EFFECT_FEATURES] for r in rows], float).reshape(-1, 7)
     paths = [Path(root) / r["mcap_path"] for r in rows]
     return effects, [episode_cues(p) for p in paths if p.is_file()]
 
 
+@lru_cache(maxsize=32)
+def _fresh_episodes(root: str, object_id: str, frame: str, n: int, seed: int):
+    """(effects, cues) of ``n`` new random-action episodes (physics only, not kept)."""
+    from affordlake.survey.perception import cues_from_log
+
+    sim = Simulator(Lake(Path(root)), object_id, frame)
+    effects, cues = [], []
+    try:
+        index = 0
+        while len(effects) < n and index < 10 * n:
+            out = sim.run(None, BASE_SEED_OFFSET + seed, index)
+            index += 1
+            if out is not None:
+                effects.append(out[0])
+                cues.append(cues_from_log(out[1]))
+    finally:
+        sim.close()
+    return np.array(effects, float).reshape(-1, 7), cues
+
+
 def base_rates(
     lake: Lake, model, object_id: str, label: str, seed: int, round_object: bool
 ) -> dict:
-    """The label's rate on the lake's random-action episodes of the object, by both judges."""
-    effects, cues = _object_episodes(str(lake.root), object_id)
+    """The label's rate on random-action episodes of the object, by both judges.
+
+    The lake's own episodes (of the model's frame) first; when there are fewer
+    than ``BASE_RATE_EPISODES``, fresh ones make up the rest.
+    """
+    frame = model.action_frame
+    effects, cues = _object_episodes(str(lake.root), object_id, frame)
+    fresh = max(0, BASE_RATE_EPISODES - len(cues))
+    if fresh:
+        more_effects, more_cues = _fresh_episodes(str(lake.root), object_id, frame, fresh, seed)
+        effects, cues = np.vstack([effects, more_effects]), [*cues, *more_cues]
     p = model.probabilities(np.zeros(6), effects, "effects")[label]
     panel = crowd_panel(seed)
     crowd = [crowd_judges(c, label, panel, seed, round_object) for c in cues]
     return {
         "episodes": len(effects),
+        "fresh_episodes": fresh,
         "effect_classifier": float(np.mean(p >= model.threshold(label, "effects"))),
         "crowd": float(np.mean(crowd)) if crowd else None,
     }

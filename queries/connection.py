@@ -12,6 +12,7 @@ Besides the views it declares what the queries share:
 - ``label_bits`` and ``label_set_counts(min_labels, passed_only)``, from
   ``queries/_label_sets.sql``: the label sets of the pair queries as bitmasks;
 - ``freeform_label(text)``: the lake's freeform normaliser, as SQL.
+- ``action_frame(sim_params)``: the episode's action frame (support | centroid).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from affordlake.schemas.tables import TABLES
 from affordlake.tables import check_versions, table_versions
 
 LABEL_TYPE = "valid_label"
-_REGISTERED: set[int] = set()  # engines that have freeform_label
+_REGISTERED: set[int] = set()  # engines that have freeform_label and action_frame
 SHARED_SQL = "_label_sets.sql"
 
 
@@ -42,6 +43,13 @@ def freeform_label(text: str | None) -> str | None:
 
     found = normalise(text)
     return found.label if found else None
+
+
+def action_frame(sim_params: str | None) -> str:
+    """The action frame an episode's ``sim_params`` records, as SQL (schemas/action_frame.py)."""
+    from affordlake.schemas.action_frame import action_frame_of
+
+    return action_frame_of(sim_params)
 
 
 def _temporary(sql: str) -> str:
@@ -114,13 +122,14 @@ def connect(
     # (asking duckdb_functions() would visit every lake this process attached)
     engine = catalog.engine()
     if id(engine) not in _REGISTERED:
-        with contextlib.suppress(duckdb.CatalogException):
-            engine.cursor().create_function(
-                "freeform_label",
-                freeform_label,
-                [duckdb.sqltype("VARCHAR")],
-                duckdb.sqltype("VARCHAR"),
-                null_handling="special",
-            )
+        for name, function in (("freeform_label", freeform_label), ("action_frame", action_frame)):
+            with contextlib.suppress(duckdb.CatalogException):
+                engine.cursor().create_function(
+                    name,
+                    function,
+                    [duckdb.sqltype("VARCHAR")],
+                    duckdb.sqltype("VARCHAR"),
+                    null_handling="special",
+                )
         _REGISTERED.add(id(engine))
     return con

@@ -26,8 +26,11 @@ def render() -> str:
         "Generated from `schemas/tables.py` by `python -m affordlake.schemas.dictionary`;"
         " do not edit by hand. The same docs travel in every Parquet file as field metadata"
         " (`doc`, `unit`, `frame`). Frames: `world` is PyBullet's world frame (z up, the plane"
-        " at z = 0); `object-centred` is the world frame moved to the object's start position,"
-        " not rotated with it; `object` is the object's own body frame.",
+        " at z = 0); `action` is the episode's action frame, the world frame moved to the"
+        " object's start position and not rotated with it: z = 0 on the table under the"
+        " centroid (`support`, the default) or at the centroid (`centroid`, episodes before"
+        " schema 3), as `sim_params.action_frame` records; `object` is the object's own body"
+        " frame.",
         "",
     ]
     for spec in TABLES.values():

@@ -12,7 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 RECORD_NAME = "episode"  # the Metadata record's name
-SCHEMA_VERSION = "2"  # the value of the schema_version key; 2: Panda link frames in /tf, "robot"
+# the value of the schema_version key; 2: Panda link frames in /tf, "robot";
+# 3: action_frame, action_origin (the support frame by default)
+SCHEMA_VERSION = "3"
 
 
 @dataclass(frozen=True)
@@ -30,7 +32,16 @@ KEYS: tuple[MetadataKey, ...] = (
     MetadataKey("seed", "int", "batch seed"),
     MetadataKey("index", "int", "episode index within (seed, object)"),
     MetadataKey("yaw0", "float", "random yaw of the object before the episode (rad)"),
-    MetadataKey("action", "json", "x0 y0 z0 xf yf zf, object-centred (m)", length=6),
+    MetadataKey("action", "json", "x0 y0 z0 xf yf zf in the action frame (m)", length=6),
+    MetadataKey(
+        "action_frame",
+        "text",
+        "support | centroid (schemas/action_frame.py); absent: centroid",
+        required=False,
+    ),
+    MetadataKey(
+        "action_origin", "json", "the action frame's origin, world (m)", required=False, length=3
+    ),
     MetadataKey("effect", "json", "dx dy dz qx qy qz qw of the object centroid", length=7),
     MetadataKey("sim", "json", "physics and rendering parameters (SimParams.to_json)"),
     MetadataKey("schema_version", "text", "version of this record", required=False),

@@ -3,8 +3,10 @@
 Each table has a name, a ``schema_version`` (bumped on any incompatible
 change), the column that identifies a row, and an Arrow schema whose fields
 carry their own docs. Frames: ``world`` is PyBullet's world frame (z up, the
-plane at z=0); ``object-centred`` is the world frame translated to the
-object's start position (not rotated with it), as in the paper's actions.
+plane at z=0); ``action`` is the episode's action frame, the world frame
+translated to the object's start position (not rotated with it), as in the
+paper's actions: with z = 0 on the table (``support``, the default) or at the
+centroid (``centroid``), as ``sim_params`` records (``schemas/action_frame.py``).
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ def _action_fields() -> list[pa.Field]:
                     pa.float64(),
                     f"{axis} of the end effector's {word} point of the straight-line motion",
                     unit="m",
-                    frame="object-centred",
+                    frame="action",
                 )
             )
     return out

@@ -1,9 +1,10 @@
 """Random actions (paper Sec. III-C, IV-A): straight lines between two uniform cubes.
 
-a = (x0, y0, z0, xf, yf, zf) in a frame centred on the object's centroid and
-aligned with the world (not with the object). The start cube is centred on
-(-0.05, 0, 0.1) and the end cube on (0.05, 0, 0.1), both 0.2 m wide by
-default. The object's yaw is drawn first, then the action.
+a = (x0, y0, z0, xf, yf, zf) in a frame aligned with the world (not with the
+object) whose origin ``frame_origin`` places: by default on the surface under
+the object's centroid (``schemas/action_frame.py`` says why). The start cube
+is centred on (-0.05, 0, 0.1) and the end cube on (0.05, 0, 0.1), both 0.2 m
+wide by default. The object's yaw is drawn first, then the action.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ import zlib
 from dataclasses import dataclass
 
 import numpy as np
+
+from affordlake.schemas.action_frame import CENTROID, SUPPORT, check_action_frame
 
 
 @dataclass(frozen=True)
@@ -41,3 +44,31 @@ def draw_action(rng: np.random.Generator, space: ActionSpace) -> np.ndarray:
     start = lo0 + rng.uniform(0.0, 1.0, 3) * np.asarray(space.start_size)
     end = lo1 + rng.uniform(0.0, 1.0, 3) * np.asarray(space.end_size)
     return np.concatenate([start, end])
+
+
+def frame_origin(frame: str, centroid0: np.ndarray) -> np.ndarray:
+    """The action frame's origin in the world, from the object's centroid at t = 0.
+
+    ``support``: the centroid's x, y on the plane (z = 0, the surface every
+    object stands on here); ``centroid``: the centroid itself.
+    """
+    centroid0 = np.asarray(centroid0, dtype=float)
+    check_action_frame(frame, "action_frame")
+    if frame == SUPPORT:
+        return np.array([centroid0[0], centroid0[1], 0.0])
+    assert frame == CENTROID
+    return centroid0.copy()
+
+
+def low_box(space: ActionSpace, min_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """The (low, high) corners of the start and end cubes (6 values each) above ``min_height``.
+
+    ``min_height`` is in the action frame's z (the table's clearance in the
+    support frame); cubes reaching below it are cut there, as the redraws cut
+    them.
+    """
+    c = np.concatenate([space.start_center, space.end_center])
+    half = np.concatenate([space.start_size, space.end_size]) / 2
+    low, high = c - half, c + half
+    low[[2, 5]] = np.maximum(low[[2, 5]], min_height)
+    return low, high

@@ -273,6 +273,8 @@ def simulate(
                 result.skipped.append(task.episode_id)
             else:
                 todo.append(task)
+    if result.skipped:
+        _check_same_frame(lake, result.skipped[0], params.action_frame)
     if not todo:
         return result
     needed = tuple(s for s in specs if any(t.object_id == s.object_id for t in todo))
@@ -289,6 +291,20 @@ def simulate(
     result.finished.sort(key=order.__getitem__)
     result.failed.sort(key=lambda f: order[f[0]])
     return result
+
+
+def _check_same_frame(lake: Lake, done_id: str, frame: str) -> None:
+    """Resuming into episodes of another action frame would mix two frames under one seed."""
+    from affordlake.schemas.action_frame import LEGACY_ACTION_FRAME
+    from affordlake.sim_logger.reader import read_metadata
+
+    mcap = lake.episode_mcap(done_id.rsplit("-s", 1)[0], done_id)
+    found = read_metadata(mcap).get("action_frame", LEGACY_ACTION_FRAME)
+    if found != frame:
+        raise AffordlakeError(
+            f"{mcap}: simulated with --action-frame {found}, this batch asks for {frame};"
+            " use another --lake (or --seed) for the other frame"
+        )
 
 
 def write_files(lake: Lake, files: Sequence[tuple[str, bytes]]) -> None:

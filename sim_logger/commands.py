@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from affordlake.cli_args import add_lake
+from affordlake.schemas.action_frame import ACTION_FRAMES, DEFAULT_ACTION_FRAME
 from affordlake.sim_logger.choices import EXECUTORS, RENDERERS
 
 
@@ -68,6 +69,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="Ray tasks submitted at once (default: 2 per cluster CPU)",
     )
+    p.add_argument(
+        "--action-frame",
+        choices=ACTION_FRAMES,
+        default=DEFAULT_ACTION_FRAME,
+        help="where actions are measured from: support (the object's x, y on the table, z = 0"
+        " at the table; default) or centroid (the object's centroid, before schema 3)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     register_view(subparsers)
@@ -115,6 +123,7 @@ def parse_objects(text: str) -> list[str] | None:
 def run(args: argparse.Namespace) -> int:
     from affordlake.lake import Lake
     from affordlake.sim_logger.batch import simulate
+    from affordlake.sim_logger.episode import SimParams
 
     executor = make_executor(args)
     result = simulate(
@@ -127,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         ycb_dir=args.ycb_dir,
         renderer=args.renderer,
         progress=not args.no_progress,
+        params=SimParams(action_frame=args.action_frame),
         executor=executor,
     )
     lake = Lake(args.lake)

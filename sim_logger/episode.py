@@ -12,13 +12,25 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from affordlake.schemas.action_frame import DEFAULT_ACTION_FRAME
 from affordlake.sim_logger import robot as robot_mod
-from affordlake.sim_logger.actions import ActionSpace, draw_action, draw_yaw, episode_rng
+from affordlake.sim_logger.actions import (
+    ActionSpace,
+    draw_action,
+    draw_yaw,
+    episode_rng,
+    frame_origin,
+)
 from affordlake.sim_logger.catalog import ObjectSpec
 from affordlake.sim_logger.collision import CollisionModel
 from affordlake.sim_logger.poses import effect, quat_conj, quat_mul
 from affordlake.sim_logger.render import Camera, Renderer
 from affordlake.sim_logger.scene import GRAVITY, TIMESTEP, build
+
+# The lowest the tool point may go, world z: the fingertips' collision boxes
+# reach 11 mm below panda_grasptarget (getAABB; tests/test_sim_action_frame.py),
+# so this keeps them ~9 mm off the table.
+MIN_TOOL_HEIGHT_M = 0.02
 
 
 class EpisodeFailure(Exception):
@@ -41,6 +53,11 @@ class SimParams:
     max_draws: int = 200  # action re-draws allowed when the start touches the object
     ik_tolerance_m: float = 0.01  # start/end points farther than this from the IK's reach fail
     action_space: ActionSpace = field(default_factory=ActionSpace)
+    # where a = (x0, ..., zf) is measured from (schemas/action_frame.py): support | centroid
+    action_frame: str = DEFAULT_ACTION_FRAME
+    # The tool point stays this high above the table (world z): a start or end
+    # below it is re-drawn, in any frame (only the support frame reaches it).
+    min_tool_height_m: float = MIN_TOOL_HEIGHT_M
     camera: Camera = field(default_factory=Camera)
     # (lateral, spinning) friction of the object as simulated; run_episode sets it.
     object_friction: tuple[float, float] | None = None
@@ -91,6 +108,7 @@ class EpisodeRecord:
     frame_times_s: np.ndarray
     ee_max_error_m: float
     mesh_from_centroid: np.ndarray  # (7,) pose of the mesh frame in the object frame
+    action_origin: np.ndarray  # (3,) the action frame's origin, world (params.action_frame)
     link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7) world link frames
 
     @property
@@ -167,8 +185,9 @@ def run_episode(
     centroid0 = np.asarray(
         p.getBasePositionAndOrientation(scene.object_body, physicsClientId=client)[0]
     )
-    action, draws = _clear_action(client, scene, centroid0, rng, params, action)
-    start, end = centroid0 + action[:3], centroid0 + action[3:]
+    origin = frame_origin(params.action_frame, centroid0)
+    action, draws = _clear_action(client, scene, origin, rng, params, action)
+    start, end = origin + action[:3], origin + action[3:]
     _settle_at_start(client, scene.robot, start, params)
     path = _move(client, scene, start, end, params, renderer)
 
@@ -193,15 +212,20 @@ def run_episode(
         frame_times_s=np.asarray(path.frame_times),
         ee_max_error_m=path.max_error_m,
         mesh_from_centroid=np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]]),
+        action_origin=origin,
         link_poses=np.asarray(path.link_poses),
     )
 
 
-def _clear_action(client, scene, centroid0, rng, params: SimParams, action):
-    """(action, draws): draw until the start leaves the arm clear of the object.
+def _clear_action(client, scene, origin, rng, params: SimParams, action):
+    """(action, draws): draw until both ends clear the table and the start clears the object.
 
-    The paper's start cube is meant to, but a 0.2 m cube can reach into a
-    wide object. A given ``action`` gets one try.
+    The paper's start cube is meant to leave the arm clear of the object, but
+    a 0.2 m cube can reach into a wide object; in the support frame the cubes
+    also reach down to the table, and a tool point below
+    ``min_tool_height_m`` would drive the fingers into it. Both are re-drawn
+    (not clipped: clipping would pile actions onto the height floor), so
+    actions stay uniform over what can run. A given ``action`` gets one try.
     """
     robot = scene.robot
     given = action is not None
@@ -210,7 +234,14 @@ def _clear_action(client, scene, centroid0, rng, params: SimParams, action):
             raise EpisodeFailure("the given action's start touches the object")
         if not given:
             action = draw_action(rng, params.action_space)
-        start, end = centroid0 + action[:3], centroid0 + action[3:]
+        start, end = origin + action[:3], origin + action[3:]
+        if min(start[2], end[2]) < params.min_tool_height_m:
+            if given:
+                raise EpisodeFailure(
+                    f"the given action goes below the table clearance (tool point z"
+                    f" {min(start[2], end[2]):.3f} m < {params.min_tool_height_m} m)"
+                )
+            continue
         err_end = reach_error(robot, end)
         err_start = reach_error(robot, start)
         if err_start > params.ik_tolerance_m or err_end > params.ik_tolerance_m:
@@ -221,7 +252,7 @@ def _clear_action(client, scene, centroid0, rng, params: SimParams, action):
             )
         if arm_is_clear(scene, params):
             return action, draws
-    raise EpisodeFailure(f"no action start clear of the object in {params.max_draws} draws")
+    raise EpisodeFailure(f"no action clear of the table and the object in {params.max_draws} draws")
 
 
 def arm_is_clear(scene, params: SimParams) -> bool:

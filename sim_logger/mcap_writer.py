@@ -79,6 +79,8 @@ def episode_metadata(
             "index": str(rec.index),
             "yaw0": repr(float(rec.yaw0)),
             "action": json.dumps(_pose_list(rec.action)),
+            "action_frame": rec.params.action_frame,
+            "action_origin": json.dumps(_pose_list(rec.action_origin)),
             "effect": json.dumps(_pose_list(rec.effect)),
             "sim": json.dumps(rec.params.to_json(), sort_keys=True),
             "schema_version": SCHEMA_VERSION,

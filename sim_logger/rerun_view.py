@@ -137,6 +137,15 @@ def _fmt(values) -> str:
     return "(" + ", ".join(f"{float(v):+.3f}" for v in values) + ")"
 
 
+def _frame_note(sim_params: str | None) -> str:
+    """Where the action's numbers are measured from, in words (schemas/action_frame.py)."""
+    from affordlake.schemas.action_frame import SUPPORT, action_frame_of
+
+    if action_frame_of(sim_params) == SUPPORT:
+        return "support frame: from the table under the object's centroid"
+    return "centroid frame: from the object's centroid"
+
+
 def panel_text(row: dict, responses: list[dict], labels: list[str], prediction, mesh_note) -> str:
     """The text panel's Markdown: action, effect, responses, majority labels, prediction."""
     from affordlake.survey.agreement import agreement
@@ -147,7 +156,7 @@ def panel_text(row: dict, responses: list[dict], labels: list[str], prediction, 
         f"object **{row['object_id']}** ({mesh_note}); seed {row['seed']}, index"
         f" {row['episode_index']}",
         "",
-        "## Action (object-centred, m)",
+        f"## Action ({_frame_note(row.get('sim_params'))}, m)",
         f"start {_fmt([row['a_x0'], row['a_y0'], row['a_z0']])} → end"
         f" {_fmt([row['a_xf'], row['a_yf'], row['a_zf']])}",
         "",

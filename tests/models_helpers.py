@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ def rule_lake(
     responses_per_episode: int = 1,
     seed: int = 0,
     vocabulary: tuple[str, ...] = VOCABULARY,
+    frames: tuple[str | None, ...] = (None,),
 ):
     """A lake whose ``push`` label follows ``rule``; every other response says ``nothing``.
 
@@ -25,6 +27,7 @@ def rule_lake(
     - ``shuffled``: the threshold labels, permuted across episodes;
     - ``random``: push with probability 1/2 per episode, the same in all its responses.
 
+    ``frames`` cycles over the episodes as their ``sim_params.action_frame``.
     Actions are uniform in a 0.3 m box; effects: displacement uniform in +-0.3 m,
     small rotations (quaternion near identity), as episodes' effects are.
     """
@@ -47,8 +50,10 @@ def rule_lake(
     rows, responses = [], []
     for i in range(episodes):
         eid = f"ep{i:04d}"
+        frame = frames[i % len(frames)]  # None: sim_params of before the action frame
+        sim = "{}" if frame is None else json.dumps({"action_frame": frame})
         rows.append({"episode_id": eid, **dict(zip(ACTION, actions[i], strict=True)),
-                     **dict(zip(EFFECT, effects[i], strict=True))})  # fmt: skip
+                     **dict(zip(EFFECT, effects[i], strict=True)), "sim_params": sim})  # fmt: skip
         label = "push" if push[i] else "nothing"
         for r in range(responses_per_episode):
             responses.append(

@@ -63,12 +63,18 @@ def test_train_writes_the_model_folder_in_the_documented_shape(trained):
             assert set(block["canonical"][s]) == CANONICAL_KEYS
             assert block["canonical"][s]["chance"] == 0.5
     push = metrics["valid_labels"]["effects"]["per_label"]["push"]
-    assert push["auroc"] > 0.95 and push["p_value"] == 0.1  # 9 permutations: p >= 1/10
+    # standardised, gamma = 2 (the paper's): a narrow kernel in 7 unit-variance
+    # dimensions, so a one-feature threshold is learned less well than in raw units
+    assert push["auroc"] > 0.7 and push["p_value"] == 0.1  # 9 permutations: p >= 1/10
+    raw = metrics["variants"]["raw_units"]["valid_labels"]["effects"]["per_label"]["push"]
+    assert raw["auroc"] > 0.95 and raw["p_value"] is None
     assert (
         metrics["paper_protocol"]["valid_labels"]["effects"]["per_label"]["push"]["p_value"] is None
     )
     assert metrics["valid_labels"]["actions"]["macro_auroc"] < 0.7
     assert metrics["canonical"]["effects"]["random_forest"] > 0.9
+    # the rule lake's sim_params name no frame: episodes from before schema 3
+    assert info["action_frame"] == "centroid" and info["protocol"]["scaling"] == "standard"
     card = (out / "README.md").read_text()
     assert "simulated crowd" in card and "Table III" in card
 
@@ -155,3 +161,45 @@ def test_bad_input_gives_one_clear_error_each(trained, tmp_path, capsys):
     line = _error(capsys, ["select-action", "--model", str(out), "--lake", str(lake),
                            "--object", "999_nothing", "--label", "push"])  # fmt: skip
     assert "'999_nothing': no episodes of it" in line and "025_mug" in line
+
+
+def test_every_metrics_block_names_its_protocol(trained):
+    _, out = trained
+    metrics = json.loads((out / "metrics.json").read_text())
+    paper = {"scaling": "standard", "gamma": 2.0, "C": 1.0, "folds": "ungrouped", "n_splits": 4}
+    assert metrics["paper_protocol"]["valid_labels"]["protocol"] == paper
+    assert metrics["paper_protocol"]["canonical"]["protocol"] == paper
+    primary = {**paper, "folds": "grouped"}
+    assert metrics["valid_labels"]["protocol"] == primary
+    assert metrics["canonical"]["protocol"] == primary
+    variants = metrics["variants"]
+    assert variants["raw_units"]["valid_labels"]["protocol"] == {**primary, "scaling": "none"}
+    assert variants["raw_units"]["canonical"]["protocol"]["scaling"] == "none"
+    assert variants["tuned_gamma"]["valid_labels"]["protocol"] == {**primary, "gamma": "tuned"}
+    tuned = variants["tuned_gamma"]["valid_labels"]["effects"]["per_label"]["push"]
+    assert len(tuned["gamma_per_fold"]) == 4
+    for block in (metrics["valid_labels"], metrics["paper_protocol"]["valid_labels"]):
+        for s in SETS:
+            lo, hi = block[s]["macro_auroc_ci95"]
+            assert lo <= block[s]["macro_auroc"] <= hi
+        d = block["effects_minus_actions"]
+        assert d["ci95"][0] <= d["macro_auroc_difference"] <= d["ci95"][1]
+        assert d["macro_auroc_difference"] == pytest.approx(
+            block["effects"]["macro_auroc"] - block["actions"]["macro_auroc"], abs=1e-6
+        )
+
+
+def test_a_lake_of_two_action_frames_is_refused_in_one_line(tmp_path, capsys):
+    lake = rule_lake(tmp_path / "mixed", episodes=40, frames=("support", "centroid")).root
+    err = _error(capsys, ["train", "--lake", str(lake), "--out", str(tmp_path / "m"),
+                          "--labels", "2", "--permutations", "0"])  # fmt: skip
+    assert "two action frames (20 centroid, 20 support)" in err
+    assert not (tmp_path / "m").exists()
+
+
+def test_a_support_frame_lake_trains_and_records_its_frame(tmp_path):
+    lake = rule_lake(tmp_path / "support", episodes=40, frames=("support",)).root
+    out = tmp_path / "m"
+    assert main(["train", "--lake", str(lake), "--out", str(out), "--labels", "2",
+                 "--permutations", "0"]) == 0  # fmt: skip
+    assert json.loads((out / "model.json").read_text())["action_frame"] == "support"

@@ -63,10 +63,14 @@ def test_select_action_verifies_in_pybullet_against_the_base_rate(labelled, caps
         assert len(a["action"]) == 6 and len(a["predicted_effect"]) == 7
         assert 0 <= a["probability"] <= 1
         assert -0.15 - 1e-9 <= a["action"][0] <= 0.05 + 1e-9  # inside the start cube
+        assert min(a["action"][2], a["action"][5]) >= 0.02 - 1e-9  # above the table clearance
+    assert result["action_frame"] == "support"
     v = result["verify"]
     assert v["episodes"] + v["could_not_start"] == 4 and v["episodes"] >= 1
     assert 0 <= v["success_crowd"] <= 1 and 0 <= v["success_effect_classifier"] <= 1
-    assert v["base_rate"]["episodes"] == 2 and v["base_rate"]["crowd"] is not None
+    # the lake has 2 episodes of the mug: 18 fresh random ones make up the base rate's 20
+    assert v["base_rate"]["episodes"] == 20 and v["base_rate"]["fresh_episodes"] == 18
+    assert v["base_rate"]["crowd"] is not None
     assert main(argv) == 0  # the same seed, the same choice
     assert json.loads(capsys.readouterr().out) == result
 
@@ -80,14 +84,18 @@ def test_start_clearance_is_learned_from_pybullet_tries(tmp_path):
 
     low, high = np.array([-0.15, -0.1, 0.0]), np.array([0.05, 0.1, 0.2])
     params = ClearanceParams(samples=300)
-    clearance = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, params)
+    clearance = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params)
     assert 0.2 < clearance.share < 0.98  # the start box reaches into the mug, not everywhere
-    inside, above, far = clearance.probability(
-        [[0.0, 0.0, 0.0], [0.0, 0.0, 0.19], [-0.15, 0.0, 0.19]]
+    inside, above, far, under = clearance.probability(
+        [[0.0, 0.0, 0.04], [0.0, 0.0, 0.19], [-0.15, 0.0, 0.19], [-0.15, 0.0, 0.005]]
     )
     assert inside == 0.0 and above == 1.0 and far == 1.0
-    again = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, params)
+    assert under == 0.0  # below the table clearance: never starts
+    again = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params)
     assert np.array_equal(again.clear, clearance.clear)
+    # the same numbers from the centroid (4 cm higher): the bottom of the box clears
+    centroid = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "centroid", params)
+    assert centroid.probability([[-0.15, 0.0, 0.005]])[0] == 1.0
 
 
 class _Quiet(http.server.SimpleHTTPRequestHandler):
@@ -108,6 +116,11 @@ def test_report_opens_in_chromium_with_every_figure_rendered(labelled, tmp_path,
     assert str(out / "report.html") in capsys.readouterr().out
     md = (out / "report.md").read_text()
     assert "simulated crowd" in md and "Table III" in md and "(paper)" in md
+    assert "## Dataset fidelity" in md and "canonical nothing (paper)" in md
+    assert "## What simulated labels can and cannot show" in md
+    for protocol in ("paper's protocol", "primary (grouped folds)", "raw_units", "tuned_gamma"):
+        assert f"| {protocol} |" in md
+    assert "standardised inputs, gamma 2, C 1, 4 ungrouped folds" in md
     for stem, _ in FIGURES:
         assert f"figures/{stem}.png" in md and (out / "figures" / f"{stem}.png").stat().st_size
     page_html = (out / "report.html").read_text()

@@ -395,3 +395,66 @@ def test_every_query_runs_on_a_fresh_lake(tmp_path):
             assert table.num_rows == 0
         else:
             assert table.num_rows == 0, query.name
+
+
+def test_episode_outcomes_by_hand(tmp_path):
+    """Four mug episodes and two can episodes; the shares are counted by hand."""
+    support = '{"action_frame": "support"}'
+    episodes = [
+        # mug: 3 of 4 touched, 2 moved > 1 cm, 1 tipped > 45 deg
+        {"episode_id": "m0", "any_contact": True, "translation_m": 0.05, "final_tilt_deg": 80.0},
+        {"episode_id": "m1", "any_contact": True, "translation_m": 0.02, "final_tilt_deg": 10.0},
+        {"episode_id": "m2", "any_contact": True, "translation_m": 0.005, "final_tilt_deg": 0.0},
+        {"episode_id": "m3", "any_contact": False, "translation_m": 0.0, "final_tilt_deg": 0.0},
+        # can: 1 of 2 touched, none moved
+        {"episode_id": "c0", "object_id": "005_tomato_soup_can", "any_contact": True},
+        {"episode_id": "c1", "object_id": "005_tomato_soup_can"},
+    ]
+    for e in episodes:
+        e["sim_params"] = support
+    responses = [
+        {"response_id": "r1", "episode_id": "m0", "canonical_label": "knock"},
+        {"response_id": "r2", "episode_id": "m3", "canonical_label": "nothing"},
+        {"response_id": "r3", "episode_id": "m3", "canonical_label": "miss"},
+        {"response_id": "r4", "episode_id": "c1", "canonical_label": "nothing"},
+        {
+            "response_id": "r5",
+            "episode_id": "c1",
+            "canonical_label": "nothing",
+            "passed_quality_checks": False,
+        },  # fmt: skip
+        {"response_id": "r6", "episode_id": "c0", "canonical_label": None},
+    ]
+    lake = make_lake(tmp_path, responses, labels=["nothing", "miss", "knock"], episodes=episodes)
+    rows = {r["object_id"]: r for r in run_query(lake, "episode_outcomes").to_pylist()}
+    assert list(rows) == ["005_tomato_soup_can", "025_mug", "all"]  # 'all' last
+    mug, can, every = rows["025_mug"], rows["005_tomato_soup_can"], rows["all"]
+    assert (mug["episodes"], mug["contact_share"], mug["moved_share"], mug["tipped_share"]) == (
+        4,
+        0.75,
+        0.5,
+        0.25,
+    )
+    assert (can["contact_share"], can["moved_share"], can["answers"]) == (0.5, 0.0, 1)
+    assert every["episodes"] == 6 and every["contact_share"] == pytest.approx(4 / 6)
+    assert every["answers"] == 4  # r5 failed the checks, r6 gave no canonical label
+    assert every["nothing_share"] == 0.5 and every["miss_share"] == 0.25
+    assert every["canonical_shares"] == [
+        {"label": "nothing", "share": 0.5}, {"label": "miss", "share": 0.25},
+        {"label": "knock", "share": 0.25},
+    ]  # fmt: skip
+    assert {r["action_frame"] for r in rows.values()} == {"support"}
+    counted = run_query(lake, "episode_outcomes", {"passed_only": False}).to_pylist()
+    assert counted[-1]["answers"] == 5
+
+
+def test_episode_outcomes_keeps_frames_apart(tmp_path):
+    episodes = [
+        {"episode_id": "a", "sim_params": "{}", "any_contact": True},  # no frame: centroid
+        {"episode_id": "b", "sim_params": '{"action_frame": "support"}'},
+    ]
+    lake = make_lake(tmp_path, [], labels=["nothing"], episodes=episodes)
+    rows = [(r["action_frame"], r["object_id"], r["contact_share"])
+            for r in run_query(lake, "episode_outcomes").to_pylist()]  # fmt: skip
+    assert rows == [("centroid", "025_mug", 1.0), ("centroid", "all", 1.0),
+                    ("support", "025_mug", 0.0), ("support", "all", 0.0)]  # fmt: skip

@@ -6,12 +6,18 @@ import numpy as np
 import pytest
 
 from affordlake.ingest.features import rotation_deg
+from affordlake.sim_logger.episode import SimParams
 from affordlake.sim_logger.poses import canonical, effect, quat_mul
+
+# These actions are written from the object's centroid (the frame before schema 3).
+CENTROID = SimParams(video=False, action_frame="centroid")
 
 
 def test_miss_leaves_object_still(sim_episode):
     # Well above the can (centroid + 0.25 m): the hand never comes near it.
-    rec = sim_episode("005_tomato_soup_can", action=[-0.15, 0.0, 0.25, 0.15, 0.0, 0.25])
+    rec = sim_episode(
+        "005_tomato_soup_can", action=[-0.15, 0.0, 0.25, 0.15, 0.0, 0.25], params=CENTROID
+    )
     e = rec.effect
     assert not rec.contacts
     assert np.linalg.norm(e[:3]) < 1e-3
@@ -20,7 +26,9 @@ def test_miss_leaves_object_still(sim_episode):
 
 def test_push_through_centre_moves_along_plus_x(sim_episode):
     # Fingers at the centroid's height, from behind the can through its centre.
-    rec = sim_episode("002_master_chef_can", action=[-0.15, 0.0, 0.0, 0.1, 0.0, 0.0])
+    rec = sim_episode(
+        "002_master_chef_can", action=[-0.15, 0.0, 0.0, 0.1, 0.0, 0.0], params=CENTROID
+    )
     dx, dy, _ = rec.effect[:3]
     assert rec.contacts
     assert dx > 0.05
@@ -29,14 +37,16 @@ def test_push_through_centre_moves_along_plus_x(sim_episode):
 
 def test_push_sideways_moves_along_plus_y(sim_episode):
     # The same push turned 90 degrees, so a bug in the action frame cannot pass both.
-    rec = sim_episode("002_master_chef_can", action=[0.0, -0.2, 0.0, 0.0, 0.05, 0.0])
+    rec = sim_episode(
+        "002_master_chef_can", action=[0.0, -0.2, 0.0, 0.0, 0.05, 0.0], params=CENTROID
+    )
     dx, dy, _ = rec.effect[:3]
     assert dy > 0.05
     assert abs(dx) < 0.3 * dy
 
 
-def test_action_frame_is_centred_on_object(sim_episode):
-    rec = sim_episode("004_sugar_box", action=[-0.15, 0.0, 0.2, 0.1, 0.05, 0.22])
+def test_centroid_action_frame_is_centred_on_object(sim_episode):
+    rec = sim_episode("004_sugar_box", action=[-0.15, 0.0, 0.2, 0.1, 0.05, 0.22], params=CENTROID)
     centroid = rec.object_poses[0, :3]
     # The tool point starts at the action's start and ends at its end (tracked by IK).
     assert np.linalg.norm(rec.ee_poses[0, :3] - (centroid + rec.action[:3])) < 0.01
@@ -68,7 +78,9 @@ def test_effect_quaternion_canonical():
 
 
 def test_yaw_is_applied_first(sim_episode):
-    rec = sim_episode("004_sugar_box", index=3, action=[-0.15, 0.0, 0.25, 0.15, 0.0, 0.25])
+    rec = sim_episode(
+        "004_sugar_box", index=3, action=[-0.15, 0.0, 0.25, 0.15, 0.0, 0.25], params=CENTROID
+    )
     q0 = rec.object_poses[0, 3:]
     yaw = np.arctan2(2 * (q0[3] * q0[2] + q0[0] * q0[1]), 1 - 2 * (q0[1] ** 2 + q0[2] ** 2))
     assert yaw == pytest.approx(rec.yaw0, abs=np.radians(0.5))

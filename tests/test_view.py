@@ -28,7 +28,7 @@ def _rerun() -> str:
 def test_every_panda_link_is_in_tf_at_the_pose_rate(sim_lake):
     path = Lake(sim_lake).episode_mcap(*EPISODE)
     meta = read_metadata(path)
-    assert meta["schema_version"] == "2"
+    assert meta["schema_version"] == "3"
     robot = json.loads(meta["robot"])
     assert robot["urdf"] == "franka_panda/panda.urdf" and robot["link_frames"] == list(LINK_NAMES)
     log = read_episode(path)
@@ -148,7 +148,8 @@ def test_text_panel_has_action_effect_responses_and_majority(labelled_lake):
         r["label_id"] for r in source.rows("SELECT label_id FROM labels ORDER BY label_order")
     ]
     text = panel_text(row, responses, labels, None, "procedural mesh")
-    assert "## Action (object-centred, m)" in text and "## Effect" in text
+    assert "## Action (support frame: from the table under the object's centroid, m)" in text
+    assert "## Effect" in text
     assert f"## Responses ({len(responses)})" in text
     assert "| web | push | push, touch | pushed | passed |" in text  # the csv answer
     assert "## Majority labels (" in text and "canonical: **" in text

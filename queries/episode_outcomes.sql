@@ -1,0 +1,74 @@
+-- episode_outcomes: what the episodes did to the objects, per object and overall (dataset fidelity).
+--
+-- One row per (action_frame, object_id) and one per action_frame with
+-- object_id = 'all' (the last of its frame):
+--   episodes          episodes in the lake
+--   contact_share     share with any robot-object contact
+--   moved_share       share whose centroid moved more than $moved_m
+--   tipped_share      share whose final tilt (up axis to world +z) is above $tipped_deg
+--   answers           included responses with a canonical label on those episodes
+--   nothing_share     share of those answers whose canonical label is 'nothing'
+--                     (the paper's Table III "most common": 0.33)
+--   miss_share        likewise for 'miss'
+--   canonical_shares  every canonical label's share of the answers, in label_order,
+--                     as a list of {label, share}
+-- action_frame is the frame the episodes' actions were drawn in (support |
+-- centroid, read from sim_params by action_frame(), schemas/action_frame.py).
+-- Shares are NULL where there is nothing to divide by.
+--
+-- @param moved_m DOUBLE = 0.01 : an episode moved the object when the centroid went farther (m)
+-- @param tipped_deg DOUBLE = 45.0 : an episode tipped the object when the final tilt is above this (deg)
+-- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+WITH eps AS (
+    SELECT episode_id, object_id, action_frame(sim_params) AS action_frame,
+           any_contact::INTEGER AS contact,
+           (translation_m > $moved_m)::INTEGER AS moved,
+           (final_tilt_deg > $tipped_deg)::INTEGER AS tipped
+    FROM episodes
+),
+episode_stats AS (
+    SELECT action_frame, coalesce(object_id, 'all') AS object_id, grouping(object_id) AS is_all,
+           count(*) AS episodes, avg(contact) AS contact_share,
+           avg(moved) AS moved_share, avg(tipped) AS tipped_share
+    FROM eps
+    GROUP BY GROUPING SETS ((action_frame, object_id), (action_frame))
+),
+answers AS (
+    SELECT e.action_frame, e.object_id, r.canonical_label
+    FROM responses AS r
+    JOIN eps AS e ON e.episode_id = r.episode_id
+    WHERE r.canonical_label IS NOT NULL AND (r.passed_quality_checks OR NOT $passed_only)
+),
+label_counts AS (
+    SELECT action_frame, coalesce(object_id, 'all') AS object_id, canonical_label, count(*) AS n
+    FROM answers
+    GROUP BY GROUPING SETS ((action_frame, object_id, canonical_label), (action_frame, canonical_label))
+),
+vocab AS (
+    SELECT label_id, row_number() OVER (ORDER BY label_order, label_id) AS ord FROM labels
+),
+label_shares AS (
+    SELECT c.action_frame, c.object_id, sum(c.n) AS answers,
+           sum(c.n) FILTER (WHERE c.canonical_label = 'nothing') AS n_nothing,
+           sum(c.n) FILTER (WHERE c.canonical_label = 'miss') AS n_miss,
+           list({'label': c.canonical_label, 'n': c.n} ORDER BY coalesce(v.ord, 1e9), c.canonical_label)
+               AS counts
+    FROM label_counts AS c
+    LEFT JOIN vocab AS v ON v.label_id = c.canonical_label
+    GROUP BY c.action_frame, c.object_id
+)
+SELECT
+    s.action_frame,
+    s.object_id,
+    s.episodes,
+    s.contact_share::DOUBLE AS contact_share,
+    s.moved_share::DOUBLE AS moved_share,
+    s.tipped_share::DOUBLE AS tipped_share,
+    coalesce(l.answers, 0)::BIGINT AS answers,
+    (coalesce(l.n_nothing, 0) / l.answers)::DOUBLE AS nothing_share,
+    (coalesce(l.n_miss, 0) / l.answers)::DOUBLE AS miss_share,
+    [{'label': x.label, 'share': (x.n / l.answers)::DOUBLE} FOR x IN coalesce(l.counts, [])]
+        AS canonical_shares
+FROM episode_stats AS s
+LEFT JOIN label_shares AS l ON l.action_frame = s.action_frame AND l.object_id = s.object_id
+ORDER BY s.action_frame, s.is_all, s.object_id
