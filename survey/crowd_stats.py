@@ -17,7 +17,7 @@ from affordlake.schemas.demographics import ROBOT_FAMILIARITY
 TARGETS: dict[str, tuple[float, float]] = {
     "share_le1_valid": (255 / 448, 0.07),  # "57% ... provided one or zero valid labels"
     "canonical_nothing": (0.33, 0.12),  # Table III: frequency of "none" as canonical label
-    "cp_touch_given_knock": (0.93, 0.07),  # Fig. 7: CP(knock, touch)
+    "cp_touch_given_knock": (0.93, 0.07),  # Fig. 7: P(touch | knock), CP(touch, knock) here
     "familiarity_never": (360 / 448, 0.06),  # Table II
     "familiarity_lt10": (55 / 448, 0.05),
     "familiarity_gt10": (33 / 448, 0.05),
@@ -35,6 +35,11 @@ AT_LEAST: dict[str, float] = {
 AT_MOST: dict[str, float] = {
     "cp_touch_given_nothing": 0.1,  # ... and are largely disjoint from the rest
 }
+# Statistics that measure the episodes as much as the crowd: how often the arm
+# touched, and knocked over, the objects. The crowd was calibrated on episodes
+# of the centroid action frame; support-frame episodes touch far more often
+# (docs/simulated-crowd.md), so these can miss on them whatever the crowd does.
+EPISODE_DEPENDENT = ("canonical_nothing", "knock_to_touch_gap", "most_common")
 
 
 @dataclass
@@ -45,20 +50,25 @@ class CrowdStats:
     valid: dict[str, float]  # share of responses ticking this label
     values: dict[str, float] = field(default_factory=dict)  # the named statistics above
 
-    def problems(self) -> list[str]:
-        """Each statistic off its target, as one line (empty: all on target)."""
+    def problems(self, episode_dependent: bool = True) -> list[str]:
+        """Each statistic off its target, as one line (empty: all on target).
+
+        ``episode_dependent=False`` leaves out ``EPISODE_DEPENDENT``: the
+        statistics the crowd alone does not decide.
+        """
+        skip = () if episode_dependent else EPISODE_DEPENDENT
         out = []
         for name, (target, tol) in TARGETS.items():
-            if abs(self.values[name] - target) > tol:
+            if name not in skip and abs(self.values[name] - target) > tol:
                 out.append(f"{name} = {self.values[name]:.3f}, target {target:.3f} +/- {tol}")
         for name, low in AT_LEAST.items():
-            if self.values[name] < low:
+            if name not in skip and self.values[name] < low:
                 out.append(f"{name} = {self.values[name]:.3f}, should be >= {low}")
         for name, high in AT_MOST.items():
-            if self.values[name] > high:
+            if name not in skip and self.values[name] > high:
                 out.append(f"{name} = {self.values[name]:.3f}, should be <= {high}")
         top = max(self.canonical, key=self.canonical.get) if self.canonical else None
-        if top != "nothing":
+        if "most_common" not in skip and top != "nothing":
             out.append(f"most common canonical label is {top}, paper: nothing")
         return out
 
@@ -121,4 +131,9 @@ def format_stats(stats: CrowdStats) -> str:
         lines.append(f"  {name:<24} {value:>7.3f} {paper:>7}")
     problems = stats.problems()
     lines.append("  all on target" if not problems else "  OFF TARGET: " + "; ".join(problems))
+    if problems and not stats.problems(episode_dependent=False):
+        lines.append(
+            "  (only statistics that depend on how often the episodes touched or knocked over"
+            " the objects; the crowd's own are on target)"
+        )
     return "\n".join(lines)

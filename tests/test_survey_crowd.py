@@ -25,12 +25,28 @@ def crowd_lake(sim_lake, tmp_path_factory):
 
 
 def test_crowd_matches_the_papers_numbers(crowd_lake):
+    """On support-frame episodes (the default) the crowd's own statistics hold."""
     _, summary = crowd_lake
     print("\n" + format_stats(summary.stats))
     assert summary.responses == 448 and summary.accepted == 448
-    assert summary.stats.problems() == []
+    assert summary.stats.problems(episode_dependent=False) == []
     share = summary.stats.values["share_le1_valid"]
     assert abs(share - 0.57) <= TARGETS["share_le1_valid"][1]
+
+
+@pytest.mark.slow
+def test_crowd_matches_every_paper_number_on_centroid_frame_episodes(tmp_path):
+    """The frame the crowd was calibrated on: the episode-dependent targets hold too."""
+    from affordlake.sim_logger.batch import simulate
+    from affordlake.sim_logger.episode import SimParams
+
+    lake = tmp_path / "lake"
+    params = SimParams(action_frame="centroid")
+    simulate(lake, episodes_per_object=2, video=False, workers=2, progress=False, params=params)
+    ingest_episodes(lake)
+    summary = simulate_crowd(lake, responses=448, seed=0)
+    print("\n" + format_stats(summary.stats))
+    assert summary.stats.problems() == []
 
 
 def test_the_lake_holds_the_crowds_answers_as_simulated(crowd_lake):
