@@ -12,7 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 RECORD_NAME = "episode"  # the Metadata record's name
-SCHEMA_VERSION = "2"  # the value of the schema_version key; 2: Panda link frames in /tf, "robot"
+# The value of the schema_version key. 2: Panda link frames in /tf, "robot";
+# 3: the joints' JointStates topics (measured, commanded), the URDF's sha256s in "robot".
+SCHEMA_VERSION = "3"
 
 
 @dataclass(frozen=True)
@@ -45,7 +47,10 @@ KEYS: tuple[MetadataKey, ...] = (
     MetadataKey("collision", "json", "the collision model (hulls, volume)", required=False),
     MetadataKey("frame_count", "int", "video frames in the file", required=False),
     MetadataKey(
-        "robot", "json", "the arm: URDF, base link and frame, link frames in /tf", required=False
+        "robot",
+        "json",
+        "the arm: URDF and its files' sha256, base link and frame, link frames, joints",
+        required=False,
     ),
 )
 

@@ -92,6 +92,11 @@ class EpisodeRecord:
     ee_max_error_m: float
     mesh_from_centroid: np.ndarray  # (7,) pose of the mesh frame in the object frame
     link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7) world link frames
+    # (N, len(robot.JOINT_NAMES)) each: measured positions (rad, m) and velocities, and the
+    # targets sent to the controller at each pose sample; None as schema_version <= 2 had.
+    joint_positions: np.ndarray | None = None
+    joint_velocities: np.ndarray | None = None
+    joint_commands: np.ndarray | None = None
 
     @property
     def effect(self) -> np.ndarray:
@@ -134,10 +139,20 @@ class _Trajectory:
     object_poses: list[tuple] = field(default_factory=list)
     ee_poses: list[tuple] = field(default_factory=list)
     link_poses: list = field(default_factory=list)  # per sample: (len(robot.LINK_NAMES), 7)
+    joint_positions: list = field(default_factory=list)  # per sample: len(robot.JOINT_NAMES)
+    joint_velocities: list = field(default_factory=list)
+    joint_commands: list = field(default_factory=list)  # the targets sent at the sample's step
     frames: list[np.ndarray] = field(default_factory=list)
     frame_times: list[float] = field(default_factory=list)
     contacts: list[ContactStep] = field(default_factory=list)
     max_error_m: float = 0.0
+
+    def joint_arrays(self) -> dict[str, np.ndarray]:
+        """The joint samples as EpisodeRecord's fields."""
+        return {
+            name: np.asarray(getattr(self, name), dtype=float)
+            for name in ("joint_positions", "joint_velocities", "joint_commands")
+        }
 
 
 def run_episode(
@@ -194,6 +209,7 @@ def run_episode(
         ee_max_error_m=path.max_error_m,
         mesh_from_centroid=np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]]),
         link_poses=np.asarray(path.link_poses),
+        **path.joint_arrays(),
     )
 
 
@@ -262,10 +278,13 @@ def _move(client, scene, start, end, params: SimParams, renderer) -> _Trajectory
         if renderer is not None and k % frame_every == 0:
             path.frames.append(renderer.render())
             path.frame_times.append(t)
-        if k == total:
-            break
         if k < motion:
             robot.command(robot.ik(start + (end - start) * ((k + 1) / motion)))
+        if k % pose_every == 0 or k == total:
+            # what the controller tracks from this sample on (held while settling)
+            path.joint_commands.append(robot.target)
+        if k == total:
+            break
         p.stepSimulation(physicsClientId=client)
         pts = p.getContactPoints(robot.body, body, physicsClientId=client)
         if pts:
@@ -290,6 +309,9 @@ def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: 
     path.object_poses.append((*pos, *orn))
     path.ee_poses.append((*e_pos, *e_orn))
     path.link_poses.append(robot.link_poses())
+    positions, velocities = robot.joint_states()
+    path.joint_positions.append(positions)
+    path.joint_velocities.append(velocities)
     if moving:
         path.max_error_m = max(path.max_error_m, float(np.linalg.norm(e_pos - target)))
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):

@@ -98,15 +98,26 @@ def episode_metadata(
 
 
 def robot_metadata() -> dict:
-    """What a viewer needs to draw the arm: the URDF and the frame of each of its links."""
-    from affordlake.sim_logger.robot import BASE_LINK, LINK_NAMES, URDF
+    """What a viewer needs to draw the arm: the URDF (and its files' sha256), the frame of
+    each of its links, and the joints of the JointStates topics."""
+    from affordlake.sim_logger.joint_states import (
+        TOPIC_JOINT_COMMANDS,
+        TOPIC_JOINT_STATES,
+        urdf_fingerprint,
+    )
+    from affordlake.sim_logger.robot import BASE_LINK, JOINT_NAMES, LINK_NAMES, URDF
+    from affordlake.sim_logger.urdf_meshes import urdf_path
 
     return {
         "urdf": URDF,
         "urdf_package": "pybullet_data",
+        **urdf_fingerprint(urdf_path(URDF)),
         "base_link": BASE_LINK,
         "base_frame": ROBOT_BASE_FRAME,
         "link_frames": list(LINK_NAMES),
+        "joint_names": list(JOINT_NAMES),
+        "joint_states_topic": TOPIC_JOINT_STATES,
+        "joint_commands_topic": TOPIC_JOINT_COMMANDS,
     }
 
 
@@ -187,8 +198,14 @@ def write_episode_mcap(
 
     gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), gripper_outline(), 0)
     events.append((0, 1, TOPIC_GRIPPER_POINTS, gripper))
-    from affordlake.sim_logger.robot import LINK_NAMES
+    from affordlake.sim_logger.joint_states import (
+        TOPIC_JOINT_COMMANDS,
+        TOPIC_JOINT_STATES,
+        joint_states_message,
+    )
+    from affordlake.sim_logger.robot import JOINT_NAMES, LINK_NAMES
 
+    joints = rec.joint_positions is not None
     for i, (t, obj, ee) in enumerate(zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True)):
         ns = _ns(t)
         msg = FrameTransforms()
@@ -198,6 +215,12 @@ def write_episode_mcap(
             for name, pose in zip(LINK_NAMES, rec.link_poses[i].tolist(), strict=True):
                 _fill_transform(msg.transforms.add(), WORLD, name, pose, ns)
         events.append((ns, 2, TOPIC_TF, msg))
+        if joints:
+            q, v, cmd = rec.joint_positions[i], rec.joint_velocities[i], rec.joint_commands[i]
+            state = joint_states_message(JOINT_NAMES, q.tolist(), v.tolist(), ns)
+            events.append((ns, 2, TOPIC_JOINT_STATES, state))
+            command = joint_states_message(JOINT_NAMES, cmd.tolist(), None, ns)
+            events.append((ns, 2, TOPIC_JOINT_COMMANDS, command))
     # Contacts each step they exist; an empty cloud at t = 0 and at the step
     # after a contact ends, so a viewer never keeps showing a stale contact.
     dt = rec.params.timestep

@@ -39,6 +39,12 @@ class EpisodeLog:
     # world poses of the arm's links, by frame name, each (N, 7); empty in schema_version 1
     link_poses: dict[str, np.ndarray] = field(default_factory=dict)
     video_packets: list[tuple[float, bytes]] = field(default_factory=list)  # (time, H.264 AU)
+    # The arm's joints (schema_version 3; empty before): their names, and per pose sample
+    # (N, len(joint_names)) the measured positions and velocities and the commanded targets.
+    joint_names: tuple[str, ...] = ()
+    joint_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    joint_velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    joint_commands: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 def read_metadata(path: Path) -> dict[str, str]:
@@ -59,13 +65,23 @@ def _pose(tf) -> list[float]:
 
 def read_episode(path: Path, video: bool = False) -> EpisodeLog:
     """The whole episode as arrays; with ``video``, the H.264 packets too (a viewer wants them)."""
+    import json
+
     from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
+
+    from affordlake.sim_logger.joint_states import (
+        TOPIC_JOINT_COMMANDS,
+        TOPIC_JOINT_STATES,
+        as_array,
+        decode_joint_states,
+    )
 
     times, obj, ee, contacts = [], [], [], []
     links: dict[str, list[list[float]]] = {}
     packets: list[tuple[float, bytes]] = []
     frames = 0
+    q, qd, cmd = [], [], []
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         metadata = next(
@@ -73,7 +89,10 @@ def read_episode(path: Path, video: bool = False) -> EpisodeLog:
         )
         if metadata is None:
             raise ValueError(f"{path}: no {RECORD_NAME!r} metadata record")
+        names = tuple(json.loads(metadata.get("robot") or "{}").get("joint_names", ()))
         topics = [TOPIC_TF, TOPIC_CONTACTS, TOPIC_VIDEO]
+        if names:
+            topics += [TOPIC_JOINT_STATES, TOPIC_JOINT_COMMANDS]
         for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             t = message.log_time / 1e9
             if channel.topic == TOPIC_TF:
@@ -83,6 +102,12 @@ def read_episode(path: Path, video: bool = False) -> EpisodeLog:
                 ee.append(_pose(by_child.pop(EE_FRAME)))
                 for name, tf in by_child.items():
                     links.setdefault(name, []).append(_pose(tf))
+            elif channel.topic == TOPIC_JOINT_STATES:
+                positions, velocities = decode_joint_states(decoded, names)
+                q.append(positions)
+                qd.append(velocities)
+            elif channel.topic == TOPIC_JOINT_COMMANDS:
+                cmd.append(decode_joint_states(decoded, names)[0])
             elif channel.topic == TOPIC_CONTACTS:
                 data = np.frombuffer(decoded.data, dtype="<f4").reshape(-1, len(CONTACT_FIELDS))
                 for row in data.astype(float):
@@ -100,4 +125,8 @@ def read_episode(path: Path, video: bool = False) -> EpisodeLog:
         frame_count=frames,
         link_poses={k: np.asarray(v, dtype=float) for k, v in links.items()},
         video_packets=packets,
+        joint_names=names,
+        joint_positions=as_array(q, len(names)),
+        joint_velocities=as_array(qd, len(names)),
+        joint_commands=as_array(cmd, len(names)),
     )

@@ -38,6 +38,19 @@ LINK_NAMES = (
     "panda_rightfinger",
 )
 _LINK_INDICES = list(range(len(LINK_NAMES)))
+# The 9 actuated joints an episode logs (JointStates), in PyBullet's index
+# order: the URDF's names of ARM_JOINTS then FINGER_JOINTS.
+JOINT_NAMES = (
+    "panda_joint1",
+    "panda_joint2",
+    "panda_joint3",
+    "panda_joint4",
+    "panda_joint5",
+    "panda_joint6",
+    "panda_joint7",
+    "panda_finger_joint1",
+    "panda_finger_joint2",
+)
 # Mounted 0.55 m behind the object (-x), on the floor: every point of the
 # action volume is 0.4-0.75 m away, well inside the Panda's 0.855 m reach.
 BASE_POSITION = (-0.55, 0.0, 0.0)
@@ -65,6 +78,8 @@ class Robot:
 
     def __post_init__(self) -> None:
         # IK and motor commands run every 1/240 s step: build their lists once.
+        # ``target``: the joint targets last sent to the controller (JOINT_NAMES order).
+        self.target: list[float] = []
         self._ik_lower = [float(v) for v in self.lower]
         self._ik_upper = [float(v) for v in self.upper]
         self._ik_ranges = [float(v) for v in self.upper - self.lower]
@@ -119,11 +134,12 @@ class Robot:
         """Position-control the arm to ``q``; fingers stay open."""
         import pybullet as p
 
+        self.target = [float(v) for v in q] + [FINGER_OPEN, FINGER_OPEN]
         p.setJointMotorControlArray(
             self.body,
             _COMMANDED_JOINTS,
             p.POSITION_CONTROL,
-            targetPositions=[float(v) for v in q] + [FINGER_OPEN, FINGER_OPEN],
+            targetPositions=self.target,
             forces=_COMMAND_FORCES,
             physicsClientId=self.client,
         )
@@ -148,6 +164,13 @@ class Robot:
             self.body, _LINK_INDICES, computeForwardKinematics=True, physicsClientId=self.client
         )
         return np.array([(*s[4], *s[5]) for s in states], dtype=float)
+
+    def joint_states(self) -> tuple[list[float], list[float]]:
+        """Measured (positions, velocities) of the JOINT_NAMES joints, one batched call."""
+        import pybullet as p
+
+        states = p.getJointStates(self.body, _COMMANDED_JOINTS, physicsClientId=self.client)
+        return [s[0] for s in states], [s[1] for s in states]
 
 
 @functools.cache
