@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LAKE   ?= demo-lake
 
-.PHONY: demo test test-fast lint bench clean setup system-packages
+.PHONY: demo test test-fast lint bench clean setup system-packages check-lerobot
 
 setup: $(STAMP)
 
@@ -39,6 +39,11 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# Load a LeRobot export with lerobot itself (installed into its own venv, never .venv).
+EXPORT ?= $(LAKE)/releases/affordlake-demo-lerobot
+check-lerobot: $(STAMP)
+	$(BIN)/python benchmarks/check_lerobot.py $(EXPORT)
 
 clean:
 	rm -rf $(LAKE) .pytest_cache

@@ -81,6 +81,9 @@ def run(args: argparse.Namespace) -> int:
 
     console.rule("7. a dataset release of the lake (BagIt + Hugging Face + Croissant), verified")
     release = _release(lake)
+    from affordlake.release.lerobot import demo_export  # issue 19: the LeRobot v3.0 export
+
+    demo_export(lake)
 
     first = Lake(lake).episode_files()[0]
     console.rule("where things are")

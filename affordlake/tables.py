@@ -340,7 +340,7 @@ def commit(
 
 
 def write_info(lake: Lake, snapshot: int, rows: Mapping[str, int]) -> None:
-    """``meta/info.json``: what the lake holds, in the manner of LeRobot's info.json.
+    """``meta/info.json``: what the lake holds (affordlake's version, tables, rows, snapshot).
 
     Updated by each commit with the rows of the tables it wrote (a summary for
     people; ``lake_state`` is the authority).
@@ -348,9 +348,12 @@ def write_info(lake: Lake, snapshot: int, rows: Mapping[str, int]) -> None:
     info_path = lake.info_path
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
     known = info.get("tables", {})
+    # "codebase_version" is LeRobot's key for its format version ("v3.0"); older
+    # affordlakes wrote their own version under it.
+    info.pop("codebase_version", None)
     info.update(
         {
-            "codebase_version": __version__,
+            "software_version": __version__,
             "layout": {
                 "episode_mcap": "episodes/{object_id}/{episode_id}.mcap",
                 "episode_video": "videos/{object_id}/{episode_id}.mp4",

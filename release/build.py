@@ -164,6 +164,7 @@ def build_release(
     license_id: str = DEFAULT_LICENSE,
     archive: str | None = None,
     max_table_bytes: int = MAX_TABLE_FILE_BYTES,
+    lerobot: bool = False,
 ) -> BuildResult:
     from affordlake.queries.connection import connect
     from affordlake.release.archive import write_archive
@@ -195,6 +196,9 @@ def build_release(
             for rel in files[name]:
                 digests[rel] = sha256_file(root / rel)
         _copy_episode_files(lake, tables["episodes"], con, root, digests, video)
+        _copy_robot(root, digests)
+        if lerobot:
+            _add_lerobot(lake_root, root, where, digests)
         sizes = {rel: (root / rel).stat().st_size for rel in digests}
         rows = {name: t.num_rows for name, t in tables.items()}
         sources = dict(
@@ -240,6 +244,29 @@ def build_release(
         payload_files=len(sizes),
         payload_bytes=sum(sizes.values()),
     )
+
+
+def _copy_robot(root: Path, digests: dict) -> None:
+    """The arm's URDF with its meshes, materials and license, so episodes replay without
+    pybullet_data (the episodes' ``robot`` metadata names these files by sha256)."""
+    from affordlake.sim_logger.joint_states import robot_files
+    from affordlake.sim_logger.robot import URDF
+    from affordlake.sim_logger.urdf_meshes import urdf_path
+
+    urdf = urdf_path(URDF)
+    for rel in robot_files(urdf):
+        target = layout.robot_file(Path(URDF).parent.as_posix() + "/" + rel)
+        digests[target] = _copy_hashed(urdf.parent / rel, root / target)
+
+
+def _add_lerobot(lake_root: Path, root: Path, where: str | None, digests: dict) -> None:
+    """The same episodes' LeRobot export in its own folder, every file in the manifest."""
+    from affordlake.release.lerobot import export_lerobot
+
+    export_lerobot(lake_root, root / layout.LEROBOT_DIR, where=where)
+    for path in sorted((root / layout.LEROBOT_DIR).rglob("*")):
+        if path.is_file():
+            digests[path.relative_to(root).as_posix()] = sha256_file(path)
 
 
 def _copy_episode_files(lake: Lake, episodes: pa.Table, con, root: Path, digests, video) -> None:

@@ -1,4 +1,5 @@
-"""``affordlake release build|verify|diff`` (registered by affordlake.cli; no heavy imports here)."""
+"""``affordlake release build|verify|diff`` and ``export lerobot`` (registered by affordlake.cli;
+no heavy imports here)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from affordlake.cli_args import add_lake
-from affordlake.release.layout import ARCHIVES
+from affordlake.release.layout import ARCHIVES, LEROBOT_DIR
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,6 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--no-video", action="store_true", help="leave the MP4 files out")
     b.add_argument("--license", default="CC-BY-4.0", metavar="ID", help="SPDX license id")
     b.add_argument("--archive", choices=ARCHIVES, default=None, help="also write DIR.<kind>")
+    b.add_argument(
+        "--lerobot",
+        action="store_true",
+        help=f"also put the episodes' LeRobotDataset v3.0 export in {LEROBOT_DIR}/",
+    )
     b.set_defaults(func=run_build)
 
     v = sub.add_parser("verify", help="check a release folder or archive against its manifests")
@@ -42,6 +48,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--json", action="store_true", help="print the changes as JSON")
     d.set_defaults(func=run_diff)
 
+    e = subparsers.add_parser(
+        "export",
+        help="export a lake's episodes for other tools (LeRobot)",
+        description="Export a lake's episodes in another tool's dataset format.",
+    )
+    esub = e.add_subparsers(dest="export_command", metavar="FORMAT", required=True)
+    lr = esub.add_parser(
+        "lerobot",
+        help="a LeRobotDataset v3.0 folder (joint states, commands, video, majority task)",
+        description="Write the episodes as a LeRobotDataset v3.0 folder that"
+        " LeRobotDataset(repo_id, root=DIR) loads offline. Episodes without labels get the"
+        " task 'unlabelled'; a mix of episodes with and without video is refused.",
+    )
+    add_lake(lr)
+    lr.add_argument("--out", required=True, type=Path, metavar="DIR", help="new or empty folder")
+    lr.add_argument(
+        "--where", default=None, metavar="SQL", help="SQL predicate on episodes picking episodes"
+    )
+    lr.add_argument(
+        "--fps", type=int, default=15, help="frames per second of data and video (default 15)"
+    )
+    lr.set_defaults(func=run_export_lerobot)
+
 
 def run_build(args: argparse.Namespace) -> int:
     from affordlake.release.build import build_release
@@ -54,12 +83,24 @@ def run_build(args: argparse.Namespace) -> int:
         video=not args.no_video,
         license_id=args.license,
         archive=args.archive,
+        lerobot=args.lerobot,
     )
     rows = ", ".join(f"{k} {v}" for k, v in result.rows.items())
     print(f"release {args.version}: {result.out} ({result.episodes} episodes; {rows})")
     print(f"payload: {result.payload_files} files, {result.payload_bytes} bytes")
     if result.archive:
         print(f"archive: {result.archive}")
+    return 0
+
+
+def run_export_lerobot(args: argparse.Namespace) -> int:
+    from affordlake.release.lerobot import export_lerobot
+
+    r = export_lerobot(args.lake, args.out, where=args.where, fps=args.fps)
+    print(
+        f"lerobot v3.0: {r.out} ({r.episodes} episodes, {r.frames} frames at {args.fps} fps,"
+        f" {r.tasks} tasks, {'with' if r.video else 'no'} video; {r.bytes} bytes)"
+    )
     return 0
 
 

@@ -10,6 +10,8 @@ A bundle is a BagIt bag (RFC 8493) and a Hugging Face dataset folder at once::
       data/tables/<table>.parquet            (or <table>-NNNNN.parquet when large)
       data/episodes/<object_id>/<episode_id>.mcap
       data/videos/<object_id>/<episode_id>.mp4
+      data/robot/franka_panda/panda.urdf     the arm's URDF, its meshes/, materials, license
+      data/lerobot/...                       (--lerobot) the LeRobotDataset v3.0 export
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ PAYLOAD = "data"
 TABLES_DIR = "data/tables"
 EPISODES_DIR = "data/episodes"
 VIDEOS_DIR = "data/videos"
+ROBOT_DIR = "data/robot"  # the URDF (as pybullet_data lays it out) and what it references
+LEROBOT_DIR = "data/lerobot"  # release build --lerobot: affordlake export lerobot's folder
 BAGIT = "bagit.txt"
 BAG_INFO = "bag-info.txt"
 MANIFEST = "manifest-sha256.txt"
@@ -43,6 +47,11 @@ def episode_mcap(object_id: str, episode_id: str) -> str:
 
 def episode_video(object_id: str, episode_id: str) -> str:
     return f"{VIDEOS_DIR}/{object_id}/{episode_id}.mp4"
+
+
+def robot_file(rel: str) -> str:
+    """A robot file, ``rel`` as in pybullet_data (``franka_panda/panda.urdf``)."""
+    return f"{ROBOT_DIR}/{rel}"
 
 
 def table_file(table: str, part: int | None = None) -> str:

@@ -71,6 +71,25 @@ def urdf_fingerprint(urdf: Path) -> dict:
     }
 
 
+def robot_files(urdf: Path) -> list[str]:
+    """What a copy of the robot needs, relative to the URDF's folder, sorted: the URDF, its
+    meshes, the materials and textures those OBJs name, and the folder's LICENSE files."""
+    folder = urdf.parent.resolve()
+    files = {urdf.resolve(), *(resolve_mesh(urdf, name) for name in mesh_files(urdf))}
+    for mesh in [f for f in files if f.suffix == ".obj"]:
+        for line in mesh.read_text(errors="replace").splitlines():
+            if line.startswith("mtllib "):
+                mtl = (mesh.parent / line.split(None, 1)[1].strip()).resolve()
+                if not mtl.is_file():  # some of pybullet_data's OBJs name a missing one
+                    continue
+                files.add(mtl)
+                for entry in mtl.read_text(errors="replace").splitlines():
+                    if entry.strip().startswith("map_"):
+                        files.add((mtl.parent / entry.split()[-1]).resolve())
+    files |= set(folder.glob("LICENSE*"))
+    return sorted(f.relative_to(folder).as_posix() for f in files if f.is_file())
+
+
 def as_array(samples: list[list[float]], width: int) -> np.ndarray:
     """(N, width) samples; (0, 0) when the file has none (schema_version <= 2)."""
     return np.asarray(samples, dtype=float).reshape(len(samples), width)

@@ -1,0 +1,448 @@
+"""``affordlake export lerobot``: a lake's episodes as a LeRobotDataset v3.0 folder.
+
+LeRobot (the Hub's robot-learning format) loads it with
+``LeRobotDataset(repo_id, root=DIR)``: each frame carries the arm's joint
+positions and the tool pose (``observation.state``), the object's pose
+(``observation.environment_state``), the commanded joint targets (``action``)
+and the camera frame; the task is the episode's majority canonical sentence.
+Layout (one data file, one video file per episode)::
+
+    meta/info.json  meta/stats.json  meta/tasks.parquet
+    meta/episodes/chunk-000/file-000.parquet
+    data/chunk-000/file-000.parquet
+    videos/observation.images.camera/chunk-CCC/file-FFF.mp4
+
+Data and video share one fps: LeRobot decodes the frame at ``timestamp`` with
+a 1e-4 s tolerance, so the 60 Hz pose samples are taken every (60 / fps)-th
+(t = k / fps exactly) and the 15 fps video is copied as is (re-encoded at
+``fps`` only when it differs). The bytes depend only on the lake and the
+arguments; the folder is built beside ``--out`` and renamed onto it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from affordlake.errors import AffordlakeError
+from affordlake.lake import Lake
+
+CODEBASE_VERSION = "v3.0"  # LeRobot's dataset format version (its info.json key)
+ROBOT_TYPE = "franka_panda"
+CAMERA = "observation.images.camera"
+CHUNKS_SIZE = 1000  # files per chunk folder, as LeRobot writes them
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+EPISODES_FILE = "meta/episodes/chunk-000/file-000.parquet"
+TASKS_FILE = "meta/tasks.parquet"
+UNLABELLED = "unlabelled"  # the task of an episode no response (that passed the checks) labels
+QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
+POSE_NAMES = ("x", "y", "z", "qx", "qy", "qz", "qw")
+
+
+@dataclass
+class ExportResult:
+    out: Path
+    episodes: int
+    frames: int
+    tasks: int
+    video: bool
+    bytes: int
+
+
+@dataclass
+class _Episode:
+    episode_id: str
+    object_id: str
+    mcap: Path
+    video: Path | None
+    task: str
+    canonical_label: str | None
+    valid_labels: list[str]
+    label_source: str | None
+    effect: list[float]
+    state: np.ndarray  # (T, 16) float32
+    environment: np.ndarray  # (T, 7)
+    action: np.ndarray  # (T, 9)
+    video_fps: float
+
+
+def _labels(lake: Lake, con, picked: list[str]) -> dict[str, dict]:
+    """episode_id -> majority canonical sentence, valid labels and label source (passed answers)."""
+    from affordlake.queries.runner import run_query
+
+    votes = run_query(lake, "episode_labels", con=con).to_pylist()
+    sentences = dict(con.execute("SELECT label_id, sentence FROM labels").fetchall())
+    sources = {
+        eid: ("simulated" if all_sim else "people" if not any_sim else "mixed")
+        for eid, any_sim, all_sim in con.execute(
+            "SELECT episode_id, bool_or(source = 'simulated'), bool_and(source = 'simulated')"
+            " FROM responses WHERE passed_quality_checks AND episode_id IN"
+            " (SELECT episode_id FROM _picked) GROUP BY episode_id"
+        ).fetchall()
+    }
+    out = {}
+    for row in votes:
+        eid = row["episode_id"]
+        canonical = row["canonical_label"]
+        out[eid] = {
+            "canonical_label": canonical,
+            "task": sentences.get(canonical, canonical) if canonical else UNLABELLED,
+            "valid_labels": list(row["labels"]),
+            "label_source": sources.get(eid),
+        }
+    return {eid: out[eid] for eid in picked if eid in out}
+
+
+def _episode(lake: Lake, row: dict, labels: dict, fps: int) -> _Episode:
+    from affordlake.sim_logger.reader import read_episode
+
+    mcap = lake.root / row["mcap_path"]
+    if not mcap.is_file():
+        raise AffordlakeError(f"{mcap}: episode {row['episode_id']}'s MCAP is missing")
+    log = read_episode(mcap)
+    if not log.joint_names:
+        raise AffordlakeError(
+            f"{mcap}: schema_version {log.metadata.get('schema_version')} has no joint states"
+            " (re-simulate it, or leave it out with --where)"
+        )
+    sim = json.loads(log.metadata["sim"])
+    step = Fraction(sim["pose_hz"]).limit_denominator(1000) / fps
+    if step.denominator != 1:
+        raise AffordlakeError(f"--fps {fps}: must divide the pose rate ({sim['pose_hz']} Hz)")
+    pick = slice(None, None, int(step))
+    label = labels.get(row["episode_id"], {})
+    video = lake.root / row["video_path"] if row["video_path"] else None
+    if video is not None and not video.is_file():
+        raise AffordlakeError(f"{video}: episode {row['episode_id']}'s video is missing")
+    state = np.concatenate([log.joint_positions, log.ee_poses], axis=1)[pick]
+    return _Episode(
+        episode_id=row["episode_id"],
+        object_id=row["object_id"],
+        mcap=mcap,
+        video=video,
+        task=label.get("task", UNLABELLED),
+        canonical_label=label.get("canonical_label"),
+        valid_labels=label.get("valid_labels", []),
+        label_source=label.get("label_source"),
+        effect=[float(v) for v in json.loads(log.metadata["effect"])],
+        state=state.astype(np.float32),
+        environment=log.object_poses[pick].astype(np.float32),
+        action=log.joint_commands[pick].astype(np.float32),
+        video_fps=float(sim["fps"]),
+    )
+
+
+def _stats(values: np.ndarray) -> dict:
+    """LeRobot's per-feature stats of (N, d) values: min, max, mean, std, count, quantiles."""
+    v = values.astype(np.float64).reshape(len(values), -1)
+    out = {
+        "min": v.min(axis=0),
+        "max": v.max(axis=0),
+        "mean": v.mean(axis=0),
+        "std": v.std(axis=0),
+        "count": np.array([len(v)]),
+    }
+    for key, q in QUANTILES.items():
+        out[key] = np.quantile(v, q, axis=0)
+    return {k: a.tolist() for k, a in out.items()}
+
+
+def _image_stats(histograms: np.ndarray, frames: int) -> dict:
+    """Per-channel stats, shape (3, 1, 1), in [0, 1], exact from 256-bin pixel histograms."""
+    levels = np.arange(256) / 255.0
+    total = histograms.sum(axis=1, keepdims=True)
+    mean = (histograms * levels).sum(axis=1) / total[:, 0]
+    var = (histograms * (levels - mean[:, None]) ** 2).sum(axis=1) / total[:, 0]
+    cdf = np.cumsum(histograms, axis=1) / total
+    present = histograms > 0
+    out = {
+        "min": levels[present.argmax(axis=1)],
+        "max": levels[255 - present[:, ::-1].argmax(axis=1)],
+        "mean": mean,
+        "std": np.sqrt(var),
+    }
+    for key, q in QUANTILES.items():
+        out[key] = levels[(cdf < q).sum(axis=1)]
+    shaped = {k: v.reshape(3, 1, 1).tolist() for k, v in out.items()}
+    shaped["count"] = [frames]
+    return shaped
+
+
+def _write_video(ep: _Episode, target: Path, fps: int, frames: int) -> tuple[np.ndarray, dict]:
+    """The episode's video at ``fps`` into ``target``; its pixel histograms and stream info."""
+    import av
+
+    from affordlake.sim_logger.video import rgb_to_yuv420p, write_mp4
+
+    keep = int(round(ep.video_fps / fps))
+    if ep.video_fps != keep * fps:
+        raise AffordlakeError(f"--fps {fps}: must divide the video's {ep.video_fps:g} fps")
+    rgb, decoded = [], 0
+    with av.open(str(ep.video)) as container:
+        stream = container.streams.video[0]
+        info = {
+            "video.height": stream.codec_context.height,
+            "video.width": stream.codec_context.width,
+            "video.codec": stream.codec_context.name,
+            "video.pix_fmt": stream.codec_context.pix_fmt,
+        }
+        for frame in container.decode(stream):
+            if decoded % keep == 0:
+                rgb.append(frame.to_ndarray(format="rgb24"))
+            decoded += 1
+    if len(rgb) < frames:
+        raise AffordlakeError(f"{ep.video}: {len(rgb)} frames at {fps} fps, the log has {frames}")
+    rgb = rgb[:frames]
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if keep == 1 and decoded == frames:  # the MP4 as simulated: its bytes, not a re-encode
+        shutil.copyfile(ep.video, target)
+    else:
+        write_mp4(target, [rgb_to_yuv420p(f) for f in rgb], fps)
+    pixels = np.stack(rgb).reshape(-1, 3)
+    hist = np.stack([np.bincount(pixels[:, c], minlength=256) for c in range(3)])
+    return hist, info
+
+
+def _features(ep: _Episode, fps: int, video_info: dict | None) -> dict:
+    from affordlake.sim_logger.robot import JOINT_NAMES
+
+    def scalar(dtype: str) -> dict:
+        return {"dtype": dtype, "shape": [1], "names": None}
+
+    features: dict[str, dict] = {
+        "observation.state": {
+            "dtype": "float32",
+            "shape": [ep.state.shape[1]],
+            "names": [*JOINT_NAMES, *(f"ee_{n}" for n in POSE_NAMES)],
+        },
+        "observation.environment_state": {
+            "dtype": "float32",
+            "shape": [7],
+            "names": [f"object_{n}" for n in POSE_NAMES],
+        },
+        "action": {"dtype": "float32", "shape": [ep.action.shape[1]], "names": list(JOINT_NAMES)},
+    }
+    if video_info is not None:
+        h, w = video_info["video.height"], video_info["video.width"]
+        features[CAMERA] = {
+            "dtype": "video",
+            "shape": [h, w, 3],
+            "names": ["height", "width", "channels"],
+            "info": {
+                **video_info,
+                "video.fps": fps,
+                "video.channels": 3,
+                "video.is_depth_map": False,
+                "is_depth_map": False,
+                "has_audio": False,
+            },
+        }
+    for name in ("timestamp",):
+        features[name] = scalar("float32")
+    for name in ("frame_index", "episode_index", "index", "task_index"):
+        features[name] = scalar("int64")
+    return features
+
+
+def _fixed(values: np.ndarray) -> pa.Array:
+    """(N, d) float32 as fixed_size_list<float32>[d]: the HF datasets Sequence LeRobot reads."""
+    flat = pa.array(values.reshape(-1), type=pa.float32())
+    return pa.FixedSizeListArray.from_arrays(flat, values.shape[1])
+
+
+def _tasks_table(tasks: list[str]) -> pa.Table:
+    """meta/tasks.parquet: the task string as the (pandas) index, plus task_index."""
+    table = pa.table(
+        {"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks)}
+    )
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [],
+        "columns": [
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
+            {
+                "name": "task",
+                "field_name": "task",
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": None,
+            },
+        ],  # fmt: skip
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.0",
+    }
+    return table.replace_schema_metadata({"pandas": json.dumps(pandas_meta)})
+
+
+def export_lerobot(
+    lake_root: Path, out: Path, where: str | None = None, fps: int = 15
+) -> ExportResult:
+    """Write the episodes ``where`` picks to ``out`` (new or empty) as a LeRobotDataset v3.0."""
+    from affordlake.queries.connection import connect
+    from affordlake.release.selection import pick_episodes
+
+    out = Path(out)
+    if fps < 1:
+        raise AffordlakeError(f"--fps {fps}: must be a positive integer")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise AffordlakeError(f"--out {out}: exists and is not an empty folder")
+    lake = Lake(lake_root)
+    con = connect(lake)
+    picked = pick_episodes(con, where)
+    rows = con.execute(
+        "SELECT episode_id, object_id, mcap_path, video_path FROM episodes"
+        " WHERE episode_id IN (SELECT episode_id FROM _picked) ORDER BY episode_id"
+    ).to_arrow_table()
+    labels = _labels(lake, con, picked)
+    episodes = [_episode(lake, r, labels, fps) for r in rows.to_pylist()]
+    with_video = [ep for ep in episodes if ep.video is not None]
+    if with_video and len(with_video) != len(episodes):
+        missing = next(ep for ep in episodes if ep.video is None)
+        raise AffordlakeError(
+            f"episode {missing.episode_id} has no video but {len(with_video)} others have:"
+            ' export one kind (--where "video_path IS NOT NULL" or "video_path IS NULL")'
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        root = scratch / out.name
+        result = _write(root, episodes, fps, bool(with_video))
+        if out.exists():
+            out.rmdir()  # empty (checked above)
+        root.rename(out)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    result.out = out
+    return result
+
+
+def _write(root: Path, episodes: list[_Episode], fps: int, video: bool) -> ExportResult:
+    tasks = sorted({ep.task for ep in episodes})
+    task_index = {t: i for i, t in enumerate(tasks)}
+    lengths = [len(ep.state) for ep in episodes]
+    starts = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    total = int(starts[-1])
+    hist = np.zeros((3, 256), dtype=np.int64)
+    video_info = None
+    ep_rows: dict[str, list] = {}
+
+    def add(key: str, value) -> None:
+        ep_rows.setdefault(key, []).append(value)
+
+    for i, ep in enumerate(episodes):
+        n = lengths[i]
+        add("episode_index", i)
+        add("tasks", [ep.task])
+        add("length", n)
+        add("data/chunk_index", 0)
+        add("data/file_index", 0)
+        add("dataset_from_index", int(starts[i]))
+        add("dataset_to_index", int(starts[i + 1]))
+        if video:
+            chunk, file = divmod(i, CHUNKS_SIZE)
+            rel = VIDEO_PATH.format(video_key=CAMERA, chunk_index=chunk, file_index=file)
+            h, video_info = _write_video(ep, root / rel, fps, n)
+            hist += h
+            add(f"videos/{CAMERA}/chunk_index", chunk)
+            add(f"videos/{CAMERA}/file_index", file)
+            add(f"videos/{CAMERA}/from_timestamp", 0.0)
+            add(f"videos/{CAMERA}/to_timestamp", n / fps)
+        add("meta/episodes/chunk_index", 0)
+        add("meta/episodes/file_index", 0)
+        add("episode_id", ep.episode_id)
+        add("object_id", ep.object_id)
+        add("canonical_label", ep.canonical_label)
+        add("valid_labels", ep.valid_labels)
+        add("label_source", ep.label_source)
+        add("effect", ep.effect)
+
+    frame_index = np.concatenate([np.arange(n, dtype=np.int64) for n in lengths])
+    columns = {
+        "observation.state": np.concatenate([ep.state for ep in episodes]),
+        "observation.environment_state": np.concatenate([ep.environment for ep in episodes]),
+        "action": np.concatenate([ep.action for ep in episodes]),
+        "timestamp": (frame_index / fps).astype(np.float32),
+        "frame_index": frame_index,
+        "episode_index": np.repeat(np.arange(len(episodes), dtype=np.int64), lengths),
+        "index": np.arange(total, dtype=np.int64),
+        "task_index": np.repeat(
+            np.array([task_index[ep.task] for ep in episodes], dtype=np.int64), lengths
+        ),
+    }
+    data = pa.table(
+        {
+            k: _fixed(v) if v.ndim == 2 else pa.array(v)
+            for k, v in columns.items()
+        }
+    )  # fmt: skip
+    data_file = root / DATA_PATH.format(chunk_index=0, file_index=0)
+    data_file.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(data, data_file, compression="zstd")
+    (root / EPISODES_FILE).parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(ep_rows), root / EPISODES_FILE, compression="zstd")
+    pq.write_table(_tasks_table(tasks), root / TASKS_FILE)
+
+    features = _features(episodes[0], fps, video_info)
+    stats = {k: _stats(v) for k, v in columns.items()}
+    if video:
+        stats[CAMERA] = _image_stats(hist, total)
+    info = {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": ROBOT_TYPE,
+        "fps": fps,
+        "features": features,
+        "total_episodes": len(episodes),
+        "total_frames": total,
+        "total_tasks": len(tasks),
+        "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": 100,
+        "video_files_size_in_mb": 200,
+        "data_path": DATA_PATH,
+        "video_path": VIDEO_PATH if video else None,
+        "splits": {"train": f"0:{len(episodes)}"},
+    }
+    (root / "meta/info.json").write_text(json.dumps(info, indent=1) + "\n")
+    (root / "meta/stats.json").write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n")
+    size = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+    return ExportResult(root, len(episodes), total, len(tasks), video, size)
+
+
+def demo_export(lake_root: Path) -> Path:
+    """``make demo``'s step: ``LAKE/releases/affordlake-demo-lerobot``, redone when the lake changed.
+
+    The lake state it was exported from is kept beside it (not inside: LeRobot
+    owns the folder's layout), so a rerun of the demo on the same lake reuses it.
+    """
+    from affordlake.atomic import write_text
+    from affordlake.tables import lake_state
+
+    out = Path(lake_root) / "releases" / "affordlake-demo-lerobot"
+    marker = out.with_name(out.name + ".lake-state.json")
+    state = json.dumps(lake_state(Lake(lake_root)), sort_keys=True)
+    if out.exists() and marker.is_file() and marker.read_text() == state:
+        print(f"lerobot export: {out} (up to date)")
+        return out
+    shutil.rmtree(out, ignore_errors=True)
+    marker.unlink(missing_ok=True)
+    r = export_lerobot(lake_root, out)
+    write_text(marker, state)
+    print(
+        f"lerobot export: {out}: {r.episodes} episodes, {r.frames} frames, {r.tasks} tasks,"
+        f" {r.bytes} bytes (LeRobotDataset(repo_id, root={out}, video_backend='pyav'))"
+    )
+    return out

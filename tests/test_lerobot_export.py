@@ -1,0 +1,234 @@
+"""``affordlake export lerobot``: the LeRobotDataset v3.0 invariants, read back without torch.
+
+What LeRobot's loader relies on (see ../shared/notes/lerobot-and-joint-states.md),
+checked with pyarrow and PyAV: a global contiguous ``index``, ``timestamp =
+frame_index / fps``, the episodes' from/to indices, a video frame at every
+data timestamp (within LeRobot's 1e-4 s), stats of every feature in its shape.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from affordlake.cli import main
+from affordlake.lake import Lake
+from affordlake.sim_logger.reader import read_episode
+from affordlake.sim_logger.robot import JOINT_NAMES
+
+CAMERA = "observation.images.camera"
+STATS = {"min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"}
+WHERE = "object_id IN ('025_mug', '004_sugar_box')"
+
+
+def _export(lake: Path, out: Path, *extra: str) -> int:
+    return main(["export", "lerobot", "--lake", str(lake), "--out", str(out), *extra])
+
+
+@pytest.fixture(scope="module")
+def exported(labelled_lake, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("lerobot") / "export"
+    assert _export(labelled_lake, out, "--where", WHERE) == 0
+    return out
+
+
+def check_invariants(root: Path) -> dict:
+    """Every invariant LeRobot's loader relies on; returns info, data and episodes rows."""
+    import av
+
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and isinstance(info["fps"], int)
+    fps = info["fps"]
+    features = info["features"]
+    for name, ft in features.items():
+        assert "/" not in name and ft["dtype"] and isinstance(ft["shape"], list)
+        assert ft["names"] is None or len(ft["names"]) == (3 if ft["dtype"] == "video" else
+                                                            ft["shape"][0])  # fmt: skip
+    data = pq.read_table(root / info["data_path"].format(chunk_index=0, file_index=0))
+    episodes = pq.read_table(root / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    tasks = pq.read_table(root / "meta/tasks.parquet").to_pylist()
+    assert [t["task_index"] for t in tasks] == list(range(info["total_tasks"]))
+    # the frames: one global contiguous index, timestamps k / fps, per-episode frame indices
+    n = data.num_rows
+    assert n == info["total_frames"] and len(episodes) == info["total_episodes"]
+    assert data["index"].to_pylist() == list(range(n))
+    frame_index = np.asarray(data["frame_index"])
+    np.testing.assert_array_equal(
+        np.asarray(data["timestamp"]), (frame_index / fps).astype(np.float32)
+    )
+    for name in ("observation.state", "observation.environment_state", "action"):
+        assert data.schema.field(name).type.list_size == features[name]["shape"][0]
+    assert [e["episode_index"] for e in episodes] == list(range(len(episodes)))
+    start = 0
+    ep_index = np.asarray(data["episode_index"])
+    for ep in episodes:
+        lo, hi = ep["dataset_from_index"], ep["dataset_to_index"]
+        assert lo == start and hi - lo == ep["length"] >= 2
+        np.testing.assert_array_equal(frame_index[lo:hi], np.arange(ep["length"]))
+        assert set(ep_index[lo:hi]) == {ep["episode_index"]}
+        task = tasks[int(data["task_index"][lo].as_py())]["task"]
+        assert ep["tasks"] == [task]
+        start = hi
+        if CAMERA not in features:
+            continue
+        # a decodable frame at every data timestamp, as LeRobot's reader looks it up
+        video = root / info["video_path"].format(
+            video_key=CAMERA,
+            chunk_index=ep[f"videos/{CAMERA}/chunk_index"],
+            file_index=ep[f"videos/{CAMERA}/file_index"],
+        )
+        t0 = ep[f"videos/{CAMERA}/from_timestamp"]
+        assert ep[f"videos/{CAMERA}/to_timestamp"] == pytest.approx(t0 + ep["length"] / fps)
+        with av.open(str(video)) as container:
+            stream = container.streams.video[0]
+            assert stream.codec_context.name == features[CAMERA]["info"]["video.codec"]
+            pts = [float(f.pts * f.time_base) for f in container.decode(stream)]
+            h, w, _ = features[CAMERA]["shape"]
+            assert (stream.codec_context.height, stream.codec_context.width) == (h, w)
+        assert pts[0] == 0.0
+        for k in range(ep["length"]):
+            assert min(abs(p - (t0 + k / fps)) for p in pts) < 1e-4
+    assert start == n
+    # stats: every feature, in its shape, ordered quantiles, counts of frames
+    stats = json.loads((root / "meta/stats.json").read_text())
+    assert set(stats) == set(features)
+    for name, ft in features.items():
+        s = stats[name]
+        assert set(s) == STATS, name
+        shape = [3, 1, 1] if ft["dtype"] == "video" else ft["shape"]
+        for key in STATS - {"count"}:
+            assert list(np.asarray(s[key]).shape) == shape, (name, key)
+        assert s["count"] == [n]
+        lo_, q01, q50, q99, hi_ = (np.asarray(s[k]) for k in ("min", "q01", "q50", "q99", "max"))
+        assert np.all(lo_ <= q01) and np.all(q01 <= q50) and np.all(q50 <= q99)
+        assert np.all(q99 <= hi_)
+        if ft["dtype"] == "video":
+            assert np.all(lo_ >= 0) and np.all(hi_ <= 1)
+    state = np.asarray(data["observation.state"].combine_chunks().flatten()).reshape(n, -1)
+    np.testing.assert_allclose(stats["observation.state"]["mean"], state.astype(float).mean(axis=0))
+    return {"info": info, "data": data, "episodes": episodes, "state": state}
+
+
+def test_export_holds_lerobots_invariants(exported):
+    out = check_invariants(exported)
+    info = out["info"]
+    assert info["robot_type"] == "franka_panda" and info["fps"] == 15
+    assert info["features"]["observation.state"]["names"][:9] == list(JOINT_NAMES)
+    assert info["features"]["action"]["names"] == list(JOINT_NAMES)
+    assert info["features"][CAMERA]["shape"] == [240, 320, 3]
+    assert len(out["episodes"]) == 4 and all(e["length"] == 76 for e in out["episodes"])
+
+
+def test_frames_are_the_logs_joint_states_commands_and_poses(exported, labelled_lake):
+    """Every 4th 60 Hz pose sample (t = k / 15 s): state, action and object pose as logged."""
+    out = check_invariants(exported)
+    data, lake = out["data"], Lake(labelled_lake)
+    action = np.asarray(data["action"].combine_chunks().flatten()).reshape(data.num_rows, -1)
+    for ep in out["episodes"]:
+        log = read_episode(lake.episode_mcap(ep["object_id"], ep["episode_id"]))
+        lo, hi = ep["dataset_from_index"], ep["dataset_to_index"]
+        want = np.concatenate([log.joint_positions, log.ee_poses], axis=1)[::4]
+        np.testing.assert_array_equal(out["state"][lo:hi], want.astype(np.float32))
+        np.testing.assert_array_equal(action[lo:hi], log.joint_commands[::4].astype(np.float32))
+        assert ep["effect"] == json.loads(log.metadata["effect"])
+        assert np.allclose(log.times_s[::4], np.arange(hi - lo) / 15, atol=1e-9)
+
+
+def test_task_is_the_majority_canonical_sentence(exported, labelled_lake):
+    from affordlake.queries.connection import connect
+
+    con = connect(labelled_lake)
+    sentence = dict(con.execute("SELECT label_id, sentence FROM labels").fetchall())
+    for ep in check_invariants(exported)["episodes"]:
+        rows = con.execute(
+            "SELECT canonical_label, source FROM responses WHERE episode_id = ?"
+            " AND passed_quality_checks AND canonical_label IS NOT NULL",
+            [ep["episode_id"]],
+        ).fetchall()
+        if not rows:
+            assert ep["tasks"] == ["unlabelled"]
+            continue
+        votes = Counter(r[0] for r in rows)
+        top = max(votes.values())
+        assert ep["tasks"][0] in {sentence[k] for k, v in votes.items() if v == top}
+        assert ep["canonical_label"] in votes
+        simulated = {r[1] == "simulated" for r in rows}
+        want = (
+            {True: "simulated", False: "people"}[simulated.pop()]
+            if len(simulated) == 1
+            else "mixed"
+        )
+        assert ep["label_source"] == want
+
+
+def test_same_lake_same_bytes(exported, labelled_lake, tmp_path):
+    again = tmp_path / "again"
+    assert _export(labelled_lake, again, "--where", WHERE) == 0
+
+    def digests(root: Path) -> dict[str, str]:
+        return {
+            p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*"))
+            if p.is_file()
+        }
+
+    assert digests(again) == digests(exported)
+
+
+def test_unlabelled_episodes_get_the_task_unlabelled(sim_lake, tmp_path):
+    from affordlake.ingest.episodes import ingest_episodes
+
+    lake = tmp_path / "lake"
+    shutil.copytree(sim_lake, lake)
+    ingest_episodes(lake)
+    out = tmp_path / "export"
+    assert _export(lake, out, "--where", "object_id = '025_mug'", "--fps", "5") == 0
+    result = check_invariants(out)
+    assert result["info"]["fps"] == 5
+    assert all(e["length"] == 26 for e in result["episodes"])  # 0 ... 5 s at 5 fps
+    assert {e["tasks"][0] for e in result["episodes"]} == {"unlabelled"}
+    assert {e["label_source"] for e in result["episodes"]} == {None}
+
+
+def test_bad_arguments_are_one_line_errors(labelled_lake, tmp_path, capsys):
+    assert _export(labelled_lake, tmp_path / "a", "--fps", "7") == 2
+    assert capsys.readouterr().err.strip().startswith("affordlake: error: --fps 7: must divide")
+    assert _export(labelled_lake, tmp_path / "b", "--where", "object_id = 'nope'") == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "affordlake: error: --where \"object_id = 'nope'\" matches no episode"
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_release_with_lerobot_export_verifies_and_names_a_tampered_file(labelled_lake, tmp_path):
+    out = tmp_path / "release"
+    argv = ["release", "build", "--lake", str(labelled_lake), "--out", str(out)]
+    assert main([*argv, "--version", "0.1.0", "--where", WHERE, "--lerobot"]) == 0
+    export = out / "data/lerobot"
+    check_invariants(export)
+    manifest = (out / "manifest-sha256.txt").read_text()
+    for rel in ("data/lerobot/meta/info.json", "data/lerobot/data/chunk-000/file-000.parquet"):
+        assert f"  {rel}\n" in manifest
+    assert main(["release", "verify", str(out)]) == 0
+    # the URDF and every file it names ship too: the episodes replay without pybullet_data
+    mcap = next((out / "data/episodes").rglob("*.mcap"))
+    robot = json.loads(read_episode(mcap).metadata["robot"])
+    urdf = out / "data/robot" / robot["urdf"]
+    assert hashlib.sha256(urdf.read_bytes()).hexdigest() == robot["urdf_sha256"]
+    for name, digest in robot["meshes"].items():
+        mesh = urdf.parent / name.removeprefix("package://")
+        assert hashlib.sha256(mesh.read_bytes()).hexdigest() == digest, name
+    stats = export / "meta/stats.json"
+    text = stats.read_text()
+    stats.write_text(text.replace('"count"', '"cnt__"', 1))  # same size, other bytes
+    from affordlake.release.verify import verify_release
+
+    report = verify_release(out)
+    assert [p.path for p in report.problems] == ["data/lerobot/meta/stats.json"]
+    assert "sha256 differs" in report.problems[0].problem
