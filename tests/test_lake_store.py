@@ -38,6 +38,18 @@ def test_commit_appends_and_replaces(tmp_path):
     assert info["tables"]["labels"]["rows"] == 11
 
 
+def test_info_names_affordlakes_version_not_lerobots_codebase_version(tmp_path):
+    """``codebase_version`` is LeRobot's format key ("v3.0"); an older lake's is dropped."""
+    from affordlake import __version__
+
+    lake = Lake(tmp_path)
+    lake.info_path.parent.mkdir(parents=True, exist_ok=True)
+    lake.info_path.write_text(json.dumps({"codebase_version": "0.1.0"}))
+    tables.commit(lake, replace={"labels": _labels(3)})
+    info = json.loads(lake.info_path.read_text())
+    assert info["software_version"] == __version__ and "codebase_version" not in info
+
+
 def test_crash_before_publish_leaves_tables_unchanged(tmp_path, monkeypatch):
     lake = Lake(tmp_path)
     tables.commit(lake, replace={"labels": _labels(4)})
