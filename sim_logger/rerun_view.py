@@ -254,7 +254,9 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
 
     from affordlake.sim_logger.mcap_writer import robot_metadata
     from affordlake.sim_logger.reader import read_episode
-    from affordlake.sim_logger.urdf_meshes import link_meshes, urdf_path
+    from affordlake.sim_logger.robot import BASE_POSITION
+    from affordlake.sim_logger.urdf_arm import log_arm
+    from affordlake.sim_logger.urdf_meshes import urdf_path
 
     try:
         log = read_episode(mcap, video=True)
@@ -292,35 +294,12 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
         static=True,
     )
 
-    # the arm: each link's logged frame and its URDF visual mesh
+    # the arm: Rerun's own URDF loader, its joints moved by the logged joint states
+    # (schema_version 3) or the link frames (2); a schema 1 log has no arm state
     robot = json.loads(meta["robot"]) if "robot" in meta else robot_metadata()
-    meshes = link_meshes(urdf_path(robot["urdf"], robot.get("urdf_package", "pybullet_data")))
-    from affordlake.sim_logger.robot import BASE_POSITION
-
-    base = robot.get("base_link")
-    if base in meshes:
-        rec.log(f"world/robot/{base}", rr.Transform3D(translation=BASE_POSITION), static=True)
-    for name, poses in log.link_poses.items():
-        rec.send_columns(
-            f"world/robot/{name}",
-            indexes=index,
-            columns=rr.Transform3D.columns(translation=poses[:, :3], quaternion=poses[:, 3:]),
-        )
-    for name in [base, *log.link_poses]:
-        m = meshes.get(name)
-        if m is None:
-            continue
-        rgba = tuple(int(round(c * 255 * (0.85 if c > 0.99 else 1))) for c in m.rgba[:3])
-        rec.log(
-            f"world/robot/{name}/visual",
-            rr.Mesh3D(
-                vertex_positions=m.vertices,
-                triangle_indices=m.faces,
-                vertex_normals=m.normals,
-                albedo_factor=(*rgba, 255),
-            ),
-            static=True,
-        )
+    if log.joint_names or log.link_poses:
+        urdf = urdf_path(robot["urdf"], robot.get("urdf_package", "pybullet_data"))
+        log_arm(rec, urdf, log, np.array([*BASE_POSITION, 0.0, 0.0, 0.0, 1.0]), index)
 
     # the tool's path, start and end marked (Fig. 4)
     ee = log.ee_poses[:, :3]

@@ -178,3 +178,22 @@ def test_a_schema_2_episode_without_joint_states_still_reads(commanded, tmp_path
     assert log.joint_names == () and log.joint_positions.shape == (0, 0)
     assert list(log.link_poses) == list(LINK_NAMES)
     np.testing.assert_array_equal(log.object_poses, rec.object_poses)
+
+
+def test_a_schema_2_logs_joint_values_are_recovered_from_its_link_frames(commanded):
+    """The view animates an older log's URDF from its link frames: the same joint values."""
+    import rerun as rr
+
+    from affordlake.sim_logger.urdf_arm import _package_path, joint_values_from_links
+    from affordlake.sim_logger.urdf_meshes import urdf_path
+
+    _, _, path = commanded
+    log = read_episode(path)
+    urdf = urdf_path(robot_mod.URDF)
+    with _package_path(urdf):
+        tree = rr.urdf.UrdfTree.from_file_path(urdf, entity_path_prefix="world")
+    base = np.array([*robot_mod.BASE_POSITION, 0.0, 0.0, 0.0, 1.0])
+    found = joint_values_from_links(tree, log.link_poses, base, JOINT_NAMES)
+    assert list(found) == list(JOINT_NAMES)
+    for i, name in enumerate(JOINT_NAMES):
+        np.testing.assert_allclose(found[name], log.joint_positions[:, i], atol=1e-6)

@@ -13,7 +13,7 @@ import pytest
 from affordlake.cli import main
 from affordlake.lake import Lake
 from affordlake.sim_logger.reader import read_episode, read_metadata
-from affordlake.sim_logger.robot import LINK_NAMES
+from affordlake.sim_logger.robot import JOINT_NAMES, LINK_NAMES
 
 EPISODE = ("002_master_chef_can", "002_master_chef_can-s0-0001")
 
@@ -94,20 +94,24 @@ def test_view_save_from_a_release_holds_meshes_transforms_video_contacts_text(
             columns.setdefault(entity, set()).update(c.rsplit("@", 1)[-1] for c in cols)
     assert "Mesh3D:vertex_positions" in columns["/world/object/mesh"]
     assert "Transform3D:translation" in columns["/world/object"]
+    # the arm from Rerun's own URDF loader: a mesh per URDF link with a visual, none hand-parsed
     arm = [
         e
         for e, c in columns.items()
-        if e.startswith("/world/robot/")
-        and e.endswith("/visual")
-        and "Mesh3D:triangle_indices" in c
+        if e.startswith("/world/panda/visual_geometries/") and "Asset3D:blob" in c
     ]
-    assert len(arm) >= 8
+    assert len(arm) >= 10
+    assert [e for e, c in columns.items() if "Mesh3D:vertex_positions" in c] == [
+        "/world/object/mesh"
+    ]
+    # each of the 9 joints moved from the logged joint states, between its links' frames
     moving = [
         e
         for e, c in columns.items()
-        if e.startswith("/world/robot/") and "Transform3D:quaternion" in c
-    ]
-    assert len(moving) == len(LINK_NAMES)
+        if e.startswith("/world/robot_joints/") and {"Transform3D:quaternion",
+                                                     "Transform3D:child_frame"} <= c
+    ]  # fmt: skip
+    assert sorted(moving) == sorted(f"/world/robot_joints/{n}" for n in JOINT_NAMES)
     assert "VideoStream:sample" in columns["/camera"]
     assert "Arrows3D:vectors" in columns["/world/contacts"]
     assert "TextDocument:text" in columns["/info"]
