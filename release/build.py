@@ -341,6 +341,7 @@ def _write_tag_files(root: Path, **k) -> None:
             lake_state=k["state"],
             where=k["where"],
             has_videos=k["has_videos"],
+            lerobot=any(r.startswith(layout.LEROBOT_DIR + "/") for r in digests),
         )
     )
     table_files = {t: [(rel, sizes[rel], digests[rel]) for rel in files[t]] for t in files}

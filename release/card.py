@@ -79,6 +79,7 @@ def card(
     lake_state: dict,
     where: str | None,
     has_videos: bool,
+    lerobot: bool = False,
 ) -> str:
     yaml = [
         "---",
@@ -107,8 +108,8 @@ def card(
         "## Contents",
         "",
         f"- {episodes} episodes of {len(objects)} objects ({', '.join(objects)});"
-        " one MCAP log each in `data/episodes/` (object and arm-link poses in `/tf`, contacts,"
-        " H.264 video; opens in Rerun and Foxglove)"
+        " one MCAP log each in `data/episodes/` (object and arm-link poses in `/tf`, the arm's"
+        " joint states and commands, contacts, H.264 video; opens in Rerun and Foxglove)"
         + ("; one MP4 each in `data/videos/`" if has_videos else "; no MP4 files (--no-video)")
         + ".",
         "- Parquet tables in `data/tables/` (zstd, page index, rows sorted by key): "
@@ -116,6 +117,16 @@ def card(
         + ".",
         f"- Source lake state: `{json.dumps(lake_state, sort_keys=True)}`"
         + (f"; episodes picked by `{where}`." if where else "; every episode of the lake."),
+        "- The arm's URDF with its meshes in `data/robot/` (the episodes' `robot` metadata names"
+        " each file's sha256), so the episodes replay without `pybullet_data`.",
+        *(
+            [
+                "- A LeRobotDataset v3.0 of the same episodes in `data/lerobot/`"
+                " (`LeRobotDataset(repo_id, root=...)`)."
+            ]
+            if lerobot
+            else []
+        ),
         "- `croissant.json` (Croissant 1.1 + RAI), BagIt manifests (`bagit.txt`,"
         " `manifest-sha256.txt`): `affordlake release verify` or any BagIt tool checks them.",
         "",

@@ -216,6 +216,8 @@ def test_release_with_lerobot_export_verifies_and_names_a_tampered_file(labelled
     for rel in ("data/lerobot/meta/info.json", "data/lerobot/data/chunk-000/file-000.parquet"):
         assert f"  {rel}\n" in manifest
     assert main(["release", "verify", str(out)]) == 0
+    card = (out / "README.md").read_text()
+    assert "`data/lerobot/`" in card and "`data/robot/`" in card
     # the URDF and every file it names ship too: the episodes replay without pybullet_data
     mcap = next((out / "data/episodes").rglob("*.mcap"))
     robot = json.loads(read_episode(mcap).metadata["robot"])
