@@ -422,11 +422,13 @@ def _write(root: Path, episodes: list[_Episode], fps: int, video: bool) -> Expor
     return ExportResult(root, len(episodes), total, len(tasks), video, size)
 
 
-def demo_export(lake_root: Path) -> Path:
+def demo_export(lake_root: Path) -> Path | None:
     """``make demo``'s step: ``LAKE/releases/affordlake-demo-lerobot``, redone when the lake changed.
 
     The lake state it was exported from is kept beside it (not inside: LeRobot
-    owns the folder's layout), so a rerun of the demo on the same lake reuses it.
+    owns the folder's layout), so a rerun of the demo on the same lake reuses it. A lake
+    the export refuses (episodes simulated before schema_version 3) is said in one line,
+    not an error: the demo's other steps stand.
     """
     from affordlake.atomic import write_text
     from affordlake.tables import lake_state
@@ -439,7 +441,11 @@ def demo_export(lake_root: Path) -> Path:
         return out
     shutil.rmtree(out, ignore_errors=True)
     marker.unlink(missing_ok=True)
-    r = export_lerobot(lake_root, out)
+    try:
+        r = export_lerobot(lake_root, out)
+    except AffordlakeError as exc:  # e.g. a demo lake resumed from schema 2 episodes
+        print(f"lerobot export skipped: {exc}")
+        return None
     write_text(marker, state)
     print(
         f"lerobot export: {out}: {r.episodes} episodes, {r.frames} frames, {r.tasks} tasks,"

@@ -234,3 +234,11 @@ def test_release_with_lerobot_export_verifies_and_names_a_tampered_file(labelled
     report = verify_release(out)
     assert [p.path for p in report.problems] == ["data/lerobot/meta/stats.json"]
     assert "sha256 differs" in report.problems[0].problem
+
+
+def test_demo_export_says_in_one_line_why_it_skips_a_lake(tmp_path, capsys):
+    from affordlake.release.lerobot import demo_export
+
+    assert demo_export(tmp_path) is None
+    assert capsys.readouterr().out == "lerobot export skipped: the lake has no episodes\n"
+    assert not (tmp_path / "releases" / "affordlake-demo-lerobot").exists()
