@@ -12,8 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 RECORD_NAME = "episode"  # the Metadata record's name
-# the value of the schema_version key; 2: Panda link frames in /tf, "robot";
-# 3: action_frame, action_origin (the support frame by default)
+# The value of the schema_version key. 2: Panda link frames in /tf, "robot";
+# 3: action_frame, action_origin (the support frame by default); the joints'
+# JointStates topics (measured, commanded), the URDF's sha256s in "robot".
 SCHEMA_VERSION = "3"
 
 
@@ -56,7 +57,10 @@ KEYS: tuple[MetadataKey, ...] = (
     MetadataKey("collision", "json", "the collision model (hulls, volume)", required=False),
     MetadataKey("frame_count", "int", "video frames in the file", required=False),
     MetadataKey(
-        "robot", "json", "the arm: URDF, base link and frame, link frames in /tf", required=False
+        "robot",
+        "json",
+        "the arm: URDF and its files' sha256, base link and frame, link frames, joints",
+        required=False,
     ),
 )
 
