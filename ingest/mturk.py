@@ -141,8 +141,6 @@ def read_mturk(
         quality = []
         if not _is_on(answer.get("video_ended")):
             quality.append("video not watched to the end")
-        if canonical and canonical != "nothing" and canonical not in labels:
-            quality.append("canonical label not among the valid labels")
         submitted = row["SubmitTime"].strip()
         values = {
             "response_id": assignment_id(row["AssignmentId"].strip()),

@@ -10,7 +10,7 @@ lake, then earlier in the batch). Accepted rows become ``responses``,
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -21,6 +21,7 @@ import pyarrow as pa
 from affordlake.ingest.interchange import ID_RAW, RAW, RawBatch
 from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
 from affordlake.schemas.interchange import FALSE_WORDS, SOURCES, TRUE_WORDS
+from affordlake.schemas.vocabulary import NOTHING
 
 
 @dataclass
@@ -67,6 +68,22 @@ def _enum(field: str, allowed: tuple[str, ...], column: str | None = None) -> Ru
         f"'bad enum value ' || {_QUOTED.format(column)}"
         f" || {_lit(' (expected ' + ' | '.join(allowed) + ')')}",
     )
+
+
+# The one home of "the canonical label must be one of the valid labels" (``nothing``
+# excepted: ticking no box and calling it nothing is an answer). It flags, never
+# rejects: a file's row (csv, jsonl, mturk) is kept with passed_quality_checks =
+# false and this reason; the web survey refuses the answer with a 422 instead.
+CANONICAL_OUTSIDE_VALID = "canonical label not among the valid labels"
+_CANONICAL_OUTSIDE_SQL = (
+    f"canonical_label IS NOT NULL AND canonical_label <> {_lit(NOTHING)}"
+    " AND NOT list_contains(labels, canonical_label)"
+)
+
+
+def canonical_outside_valid(canonical: str | None, valid_labels: Iterable[str]) -> bool:
+    """The rule above for one answer (the web survey's check), as the SQL judges a batch."""
+    return bool(canonical) and canonical != NOTHING and canonical not in set(valid_labels)
 
 
 RULES: tuple[Rule, ...] = (
@@ -148,6 +165,7 @@ def _parameters(vocabulary: list[str], default_source: str | None) -> dict[str, 
     """What the steps compare with: the lake's vocabulary, the interchange's boolean words."""
     return {
         "vocab": vocabulary,
+        "canonical_outside_reason": CANONICAL_OUTSIDE_VALID,
         "default_source": default_source,
         "true_words": list(TRUE_WORDS),
         "false_words": list(FALSE_WORDS),
@@ -200,7 +218,9 @@ def judge(
     for step in ("with_pseudonyms", "duplicates", "verdict"):
         _run(con, step, params)
     judged = Judged(
-        responses=_run(con, "responses", params).to_arrow_table(),
+        responses=_run(
+            con, "responses", params, canonical_outside=_CANONICAL_OUTSIDE_SQL
+        ).to_arrow_table(),
         response_labels=_run(con, "response_labels").to_arrow_table(),
         participants=_run(con, "participants").to_arrow_table(),
         rejected=_run(con, "rejected", raw_json=_raw_sql(batch)).to_arrow_table(),

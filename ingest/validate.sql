@@ -4,7 +4,7 @@
 -- `normalised`, pmap (participant_raw, psource, pid). Each `-- step: NAME`
 -- starts one statement. Parameters: $vocab (label ids), $default_source,
 -- $true_words, $false_words, $dup_name (what a duplicate id is called),
--- $batch_id. {rule_fields} / {rule_reasons}: the CASE arms built from
+-- $batch_id, $canonical_outside_reason. {rule_fields} / {rule_reasons}: the CASE arms built from
 -- validate.RULES (enum values written in as lists from schemas/, which runs
 -- faster than list parameters); {raw_json}: the rejected row as JSON.
 
@@ -127,10 +127,15 @@ SELECT jp.*, d.response_id,
 FROM jp LEFT JOIN d USING (line);
 
 -- step: responses
+-- {canonical_outside}: validate.py's quality flag (the canonical label not among
+-- the valid labels); it keeps the row, failing its quality checks with the reason.
 SELECT response_id, episode_id, pid AS participant_id, source, freeform,
   canonical_label, list_sort(labels) AS valid_labels,
   submitted AS submitted_at, work_time AS work_time_s,
-  passed AS passed_quality_checks, quality_reason, $batch_id AS batch_id
+  passed AND NOT coalesce({canonical_outside}, false) AS passed_quality_checks,
+  nullif(concat_ws('; ', quality_reason,
+    CASE WHEN {canonical_outside} THEN $canonical_outside_reason END), '') AS quality_reason,
+  $batch_id AS batch_id
 FROM v WHERE final_reason IS NULL ORDER BY line;
 
 -- step: response_labels

@@ -15,13 +15,14 @@ from fastapi import FastAPI, Header, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 
+from affordlake.ingest.validate import CANONICAL_OUTSIDE_VALID, canonical_outside_valid
 from affordlake.lake import Lake
 from affordlake.survey.api_models import LabelOut, NextEpisode, Problem, ResponseCreated, ResponseIn
 from affordlake.survey.assign import next_episode
 from affordlake.survey.form_html import package_text, with_demographics
 from affordlake.survey.store import AnswerStore
 from affordlake.survey.videos import video_catalog
-from affordlake.survey.vocabulary import NOTHING, load_labels
+from affordlake.survey.vocabulary import load_labels
 
 MAX_RESPONSES = 10
 
@@ -132,10 +133,8 @@ def _answer_problem(
         return _invalid("valid_labels", "a label is listed twice")
     if body.canonical_label not in label_ids:
         return _invalid("canonical_label", f"unknown label {body.canonical_label!r}")
-    if body.canonical_label != NOTHING and body.canonical_label not in body.valid_labels:
-        return _invalid(
-            "canonical_label", "the canonical label must be one of the ticked valid labels"
-        )
+    if canonical_outside_valid(body.canonical_label, body.valid_labels):
+        return _invalid("canonical_label", CANONICAL_OUTSIDE_VALID)
     return None
 
 
