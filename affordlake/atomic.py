@@ -1,7 +1,9 @@
 """Atomic writes: a reader sees the old file or the whole new one, never half.
 
 Every file the project writes goes through these helpers: write to a temporary
-name in the same folder, flush to disk, then ``os.replace`` onto the target.
+name in the same folder, flush to disk, then ``os.replace`` onto the target and
+fsync the folder, so that after a power cut the target is the old file or the
+new one, never lost. Every rename in the project goes through :func:`replace`.
 """
 
 from __future__ import annotations
@@ -25,6 +27,39 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
+def fsync_dir(folder: Path) -> None:
+    """Flush a folder's entries (the names a rename changed) to disk."""
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def fsync_tree(root: Path) -> None:
+    """Flush every file and folder under ``root`` (a tree built in place, renamed whole)."""
+    for folder, _, names in os.walk(root):
+        for name in names:
+            path = os.path.join(folder, name)
+            if not os.path.islink(path):
+                with open(path, "rb") as f:
+                    os.fsync(f.fileno())
+        fsync_dir(Path(folder))
+
+
+def replace(source: Path, target: Path) -> None:
+    """``os.replace`` that survives a power cut: the target's folder (and the source's) fsynced.
+
+    The caller has flushed what ``source`` holds (:func:`atomic_path` does,
+    :func:`fsync_tree` does for a folder).
+    """
+    source, target = Path(source), Path(target)
+    os.replace(source, target)
+    fsync_dir(target.parent)
+    if source.parent.resolve() != target.parent.resolve():
+        fsync_dir(source.parent)
+
+
 @contextlib.contextmanager
 def atomic_path(target: Path) -> Iterator[Path]:
     """Yield a temporary path next to ``target``; rename it onto ``target`` on success.
@@ -42,7 +77,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give what open() would
-        os.replace(tmp, target)
+        replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

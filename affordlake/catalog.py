@@ -28,6 +28,7 @@ from pathlib import Path
 
 import duckdb
 
+from affordlake import atomic
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 
@@ -134,7 +135,7 @@ def _extension_file(name: str, folder: Path) -> Path:
         tmp = folder / f".{link.name}.{os.getpid()}.{threading.get_ident()}"
         tmp.unlink(missing_ok=True)
         tmp.symlink_to(source)
-        os.replace(tmp, link)
+        atomic.replace(tmp, link)
     return link
 
 

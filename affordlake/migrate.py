@@ -19,7 +19,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from affordlake import catalog, tables
+from affordlake import atomic, catalog, tables
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES, table_schema
@@ -120,5 +120,5 @@ def migrate(lake: Lake) -> MigrateReport:
             folder = lake.table_dir(name)
             if folder.is_dir() and not any(folder.iterdir()):
                 folder.rmdir()
-        manifest_path(lake).rename(lake.meta_dir / f"tables.json{MIGRATED_SUFFIX}")
+        atomic.replace(manifest_path(lake), lake.meta_dir / f"tables.json{MIGRATED_SUFFIX}")
     return report

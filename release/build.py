@@ -19,7 +19,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from affordlake import __version__
+from affordlake import __version__, atomic
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.release import layout
@@ -225,11 +225,12 @@ def build_release(
         if archive_path is not None:
             tmp_archive = scratch / archive_path.name
             write_archive(root, tmp_archive, archive, out.name)
+        atomic.fsync_tree(scratch)
         if out.exists():
             out.rmdir()  # empty (checked above)
-        root.rename(out)
+        atomic.replace(root, out)
         if archive_path is not None:
-            tmp_archive.rename(archive_path)
+            atomic.replace(tmp_archive, archive_path)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return BuildResult(
