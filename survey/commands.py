@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Mapping
+from pathlib import Path
 
 from affordlake.cli_args import add_lake
+from affordlake.errors import AffordlakeError
 from affordlake.schemas.interchange import SOURCES
 
 
@@ -14,6 +17,30 @@ def _attention_check(text: str) -> tuple[str, frozenset[str]]:
     if not sep or not episode or not labels:
         raise argparse.ArgumentTypeError("expected EPISODE_ID=LABEL[,LABEL...]")
     return episode, frozenset(x.strip() for x in labels.split(",") if x.strip())
+
+
+ADMIN_TOKEN_ENV = "AFFORDLAKE_SURVEY_ADMIN_TOKEN"
+
+
+def _refuse_secret(_: str) -> str:
+    """``--admin-token VALUE``: refused, since every user of the machine sees argv in ``ps``."""
+    raise AffordlakeError(
+        "--admin-token: a secret given on the command line is visible to every user (ps);"
+        f" set ${ADMIN_TOKEN_ENV} or pass --admin-token-file FILE"
+    )
+
+
+def admin_token(token_file: Path | None, environ: Mapping[str, str]) -> str | None:
+    """The admin bearer token: the file's first line (whitespace stripped), else the variable."""
+    if token_file is None:
+        return environ.get(ADMIN_TOKEN_ENV) or None
+    try:
+        token = token_file.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AffordlakeError(f"--admin-token-file {token_file}: cannot read it ({exc})") from exc
+    if not token:
+        raise AffordlakeError(f"--admin-token-file {token_file}: empty")
+    return token
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,10 +70,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         " canonical label has all their answers marked as failing quality checks",
     )
     p.add_argument(
+        "--admin-token-file",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="enables GET /api/admin/answers with the bearer token this file holds"
+        f" (without it: ${ADMIN_TOKEN_ENV}; neither: endpoint off)",
+    )
+    p.add_argument(
         "--admin-token",
-        default=os.environ.get("AFFORDLAKE_SURVEY_ADMIN_TOKEN"),
-        help="enables GET /api/admin/answers with this bearer token"
-        " (default: $AFFORDLAKE_SURVEY_ADMIN_TOKEN; none: endpoint off)",
+        type=_refuse_secret,
+        metavar="TOKEN",
+        help=f"refused: a secret on the command line shows in ps; use ${ADMIN_TOKEN_ENV}"
+        " or --admin-token-file",
     )
     p.add_argument("--max-responses", type=int, default=10, help="answers per participant")
     p.add_argument("--log-level", default="info")
@@ -92,7 +128,7 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(
         args.lake,
         attention=dict(args.attention_check),
-        admin_token=args.admin_token,
+        admin_token=admin_token(args.admin_token_file, os.environ),
         max_responses=args.max_responses,
     )
     print(f"survey at http://{args.host}:{args.port}/?workerId=YOUR_ID  (API docs: /docs)")

@@ -10,6 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 from survey_helpers import answer, free_port, start_server, video_lake
 
+from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.survey.app import answers_path, create_app
 
@@ -234,3 +235,22 @@ def test_export_refused_by_ingest_marks_nothing_and_can_be_retried(client, lake)
         assert con.execute(
             "SELECT count(*) FROM answers WHERE exported_batch IS NULL"
         ).fetchone() == (1,)
+
+
+def test_admin_token_comes_from_a_file_or_the_environment_never_an_argument(tmp_path, capsys):
+    from affordlake.cli import main
+    from affordlake.survey.commands import ADMIN_TOKEN_ENV, admin_token
+
+    assert main(["survey", "serve", "--lake", str(tmp_path), "--admin-token", "s3cret"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("affordlake: error: --admin-token: ")
+    assert "s3cret" not in err
+    token_file = tmp_path / "token"
+    token_file.write_text("from-file\n")
+    assert admin_token(token_file, {ADMIN_TOKEN_ENV: "from-env"}) == "from-file"
+    assert admin_token(None, {ADMIN_TOKEN_ENV: "from-env"}) == "from-env"
+    assert admin_token(None, {}) is None
+    (tmp_path / "empty").write_text("\n")
+    for bad in (tmp_path / "empty", tmp_path / "missing"):
+        with pytest.raises(AffordlakeError, match=f"--admin-token-file {bad}: "):
+            admin_token(bad, {})
