@@ -13,6 +13,7 @@ import os
 import sys
 
 from affordlake import __version__
+from affordlake.cli_args import HelpFormatter, walk_parsers
 from affordlake.errors import AffordlakeError
 
 # Order is the order of --help: the pipeline's order.
@@ -43,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
+    for _, each in walk_parsers(parser):  # every --help shows the defaults
+        each.formatter_class = HelpFormatter
     return parser
 
 

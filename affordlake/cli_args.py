@@ -5,21 +5,55 @@ stays fast. A subcommand says what it needs with one call each::
 
     add_lake(p)                 # --lake DIR, must exist
     add_lake(p, create=True)    # --lake DIR, created if missing (simulate)
-    add_format(p)               # --format table|csv|json|parquet
+    add_format(p)               # --format table|csv|json|parquet (a command's result)
+    add_summary(p)              # --format text|json and --quiet (a writing command's summary)
 
 and choices come from the constants that define them (``choices=SOURCES``),
-never from a copy.
+never from a copy. ``--format`` is always what a command *prints*; what it
+*reads* is ``--input-format``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from affordlake.errors import AffordlakeError
 
 # Output formats of commands that print a table (query, sql, lake snapshots, ...).
 FORMATS = ("table", "csv", "json", "parquet")
+# Output formats of commands that print a report or a summary of what they wrote.
+SUMMARY_FORMATS = ("text", "json")
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's help plus each option's default, where it has one the help does not name."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text
+            or default in (None, False, argparse.SUPPRESS)
+            or default == []
+            or not action.option_strings
+        ):
+            return text
+        return text + " (default: %(default)s)"
+
+
+def walk_parsers(
+    parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
+) -> Iterator[tuple[tuple[str, ...], argparse.ArgumentParser]]:
+    """Every parser of the command tree with its subcommand path (the root's is ``()``)."""
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from walk_parsers(sub, (*path, name))
 
 
 def _existing_lake(text: str) -> Path:
@@ -60,3 +94,44 @@ def add_format(
         default=default,
         help=f"output format (default {default})",
     )
+
+
+def add_json_alias(parser: argparse.ArgumentParser) -> None:
+    """The old ``--json`` of a command now on ``--format``: kept as a deprecated spelling."""
+    parser.add_argument(
+        "--json",
+        dest="format",
+        action="store_const",
+        const="json",
+        help="deprecated: use --format json",
+    )
+
+
+def add_summary(parser: argparse.ArgumentParser) -> None:
+    """``--format text|json`` and ``--quiet`` for a command that writes: how it reports."""
+    add_format(parser, SUMMARY_FORMATS, default="text")
+    parser.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print no summary (errors still go to stderr; --format json still prints)",
+    )
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON")
+
+
+def print_summary(args: argparse.Namespace, text: str, data: object) -> None:
+    """A writing command's summary: ``data`` (a dataclass or mapping) as one JSON object
+    under ``--format json``, else ``text`` unless ``--quiet``."""
+    if args.format == "json":
+        if dataclasses.is_dataclass(data) and not isinstance(data, type):
+            data = dataclasses.asdict(data)
+        if not isinstance(data, Mapping):
+            raise TypeError("a summary is a JSON object")
+        print(json.dumps(data, default=_jsonable, sort_keys=True))
+    elif not args.quiet:
+        print(text)

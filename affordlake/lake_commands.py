@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from affordlake.cli_args import add_format, add_lake
+from affordlake.cli_args import add_format, add_lake, add_summary, print_summary
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,6 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     keep.add_argument(
         "--older-than", metavar="DURATION", help="expire snapshots older than this (30d, 12h)"
     )
+    add_summary(p)
     p.set_defaults(func=run_compact)
 
     p = sub.add_parser(
@@ -40,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="convert a lake of the old manifest store (meta/tables.json) to DuckLake",
     )
     add_lake(p)
+    add_summary(p)
     p.set_defaults(func=run_migrate)
 
 
@@ -58,7 +60,7 @@ def run_compact(args: argparse.Namespace) -> int:
 
     older = parse_duration(args.older_than) if args.older_than else None
     report = compact(Lake(args.lake), keep_snapshots=args.keep_snapshots, older_than=older)
-    print(report.summary())
+    print_summary(args, report.summary(), report)
     return 0
 
 
@@ -66,5 +68,6 @@ def run_migrate(args: argparse.Namespace) -> int:
     from affordlake.lake import Lake
     from affordlake.migrate import migrate
 
-    print(migrate(Lake(args.lake)).summary())
+    report = migrate(Lake(args.lake))
+    print_summary(args, report.summary(), report)
     return 0

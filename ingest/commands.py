@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from affordlake.cli_args import add_lake
+from affordlake.cli_args import add_lake, add_summary, print_summary
 from affordlake.schemas.interchange import INPUT_FORMATS, SOURCES
 
 
@@ -32,12 +32,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="reader processes for large scans (default: one per core)",
     )
+    add_summary(eps)
     eps.set_defaults(func=_episodes)
 
     res = sub.add_parser("responses", help="load one file of survey responses")
     add_lake(res)
     res.add_argument("file", type=Path, help="responses file")
-    res.add_argument("--format", dest="fmt", choices=INPUT_FORMATS, default="csv")
+    res.add_argument(
+        "--input-format",
+        dest="fmt",
+        choices=INPUT_FORMATS,
+        default="csv",
+        help="the file's format (docs/responses-format.md)",
+    )
     res.add_argument(
         "--source",
         choices=SOURCES,
@@ -49,6 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="commit the accepted rows even when some are rejected (and exit 0)",
     )
+    add_summary(res)
     res.set_defaults(func=_responses)
 
     labels = subparsers.add_parser("labels", help="the label vocabulary")
@@ -76,7 +84,7 @@ def _episodes(args: argparse.Namespace) -> int:
     report = ingest_episodes(args.lake, workers=args.workers)
     for path, reason in report.errors:
         print(f"{args.lake / path}: {reason}", file=sys.stderr)
-    print(report.summary())
+    print_summary(args, report.summary(), report)
     return 1 if report.errors and args.strict else 0
 
 
@@ -93,7 +101,7 @@ def _responses(args: argparse.Namespace) -> int:
         print(f"... and {more} more (see the rejected_responses table)", file=sys.stderr)
     if report.ignored_columns:
         print(f"ignored columns: {', '.join(report.ignored_columns)}", file=sys.stderr)
-    print(report.summary())
+    print_summary(args, report.summary(), report)
     if report.rejected and not args.allow_rejects:
         print("rerun with --allow-rejects to keep the accepted rows", file=sys.stderr)
         return 1

@@ -32,7 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_lake(p)
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="model folder to write")
     p.add_argument("--labels", type=int, default=7, metavar="K", help="K most common labels (7)")
-    p.add_argument("--seed", type=int, default=0, metavar="N")
+    p.add_argument(
+        "--seed", type=int, default=0, metavar="N", help="seed of the folds and permutations"
+    )
     p.add_argument(
         "--permutations",
         type=int,
@@ -47,7 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="P(label | action, effect) for every modelled label, and l_best",
         description="Calibrated label probabilities of one action and effect (Eqs. 3-4).",
     )
-    p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
+    p.add_argument(
+        "--model", type=_model_dir, required=True, metavar="DIR", help="a folder train wrote"
+    )
     add_lake(p, required=False)
     p.add_argument("--episode", metavar="ID", help="an episode of --lake")
     p.add_argument("--action", metavar="x0,y0,z0,xf,yf,zf", help="metres, object-centred")
@@ -68,12 +72,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         " the action box (cross-entropy method) for actions maximising P(label | a, e(a)),"
         " and with --verify simulate them in PyBullet.",
     )
-    p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
+    p.add_argument(
+        "--model", type=_model_dir, required=True, metavar="DIR", help="a folder train wrote"
+    )
     add_lake(p)
-    p.add_argument("--object", required=True, metavar="ID")
-    p.add_argument("--label", required=True, metavar="L")
+    p.add_argument("--object", required=True, metavar="ID", help="object id, e.g. 025_mug")
+    p.add_argument("--label", required=True, metavar="L", help="the label to get")
     p.add_argument("--n", type=int, default=5, help="actions to print (and verify)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the search (and simulation)")
     p.add_argument("--verify", action="store_true", help="simulate the chosen actions")
     p.add_argument(
         "--trials", type=int, default=None, help="simulated episodes per action (default 4)"
@@ -87,8 +93,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="One self-contained HTML page (figures inline) and a Markdown file.",
     )
     add_lake(p)
-    p.add_argument("--model", type=_model_dir, required=True, metavar="DIR")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument(
+        "--model", type=_model_dir, required=True, metavar="DIR", help="a folder train wrote"
+    )
+    p.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="folder for the HTML and Markdown"
+    )
     p.set_defaults(func=_report)
 
 

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from affordlake.cli_args import add_lake
+from affordlake.cli_args import (
+    SUMMARY_FORMATS,
+    add_format,
+    add_json_alias,
+    add_lake,
+    add_summary,
+    print_summary,
+)
 from affordlake.release.layout import ARCHIVES
 
 
@@ -28,18 +35,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--no-video", action="store_true", help="leave the MP4 files out")
     b.add_argument("--license", default="CC-BY-4.0", metavar="ID", help="SPDX license id")
     b.add_argument("--archive", choices=ARCHIVES, default=None, help="also write DIR.<kind>")
+    add_summary(b)
     b.set_defaults(func=run_build)
 
     v = sub.add_parser("verify", help="check a release folder or archive against its manifests")
-    v.add_argument("path", type=Path, metavar="DIR_OR_ARCHIVE")
+    v.add_argument(
+        "path", type=Path, metavar="DIR_OR_ARCHIVE", help="a release folder, .tar.zst or .zip"
+    )
     v.add_argument("--fast", action="store_true", help="sizes and counts only (no hashing)")
-    v.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_format(v, SUMMARY_FORMATS, default="text")
+    add_json_alias(v)
     v.set_defaults(func=run_verify)
 
     d = sub.add_parser("diff", help="episodes, responses, schema and vocabulary changes")
-    d.add_argument("old", type=Path, metavar="OLD")
-    d.add_argument("new", type=Path, metavar="NEW")
-    d.add_argument("--json", action="store_true", help="print the changes as JSON")
+    d.add_argument("old", type=Path, metavar="OLD", help="the older release (folder or archive)")
+    d.add_argument("new", type=Path, metavar="NEW", help="the newer release (folder or archive)")
+    add_format(d, SUMMARY_FORMATS, default="text")
+    add_json_alias(d)
     d.set_defaults(func=run_diff)
 
 
@@ -56,10 +68,13 @@ def run_build(args: argparse.Namespace) -> int:
         archive=args.archive,
     )
     rows = ", ".join(f"{k} {v}" for k, v in result.rows.items())
-    print(f"release {args.version}: {result.out} ({result.episodes} episodes; {rows})")
-    print(f"payload: {result.payload_files} files, {result.payload_bytes} bytes")
+    text = (
+        f"release {args.version}: {result.out} ({result.episodes} episodes; {rows})\n"
+        f"payload: {result.payload_files} files, {result.payload_bytes} bytes"
+    )
     if result.archive:
-        print(f"archive: {result.archive}")
+        text += f"\narchive: {result.archive}"
+    print_summary(args, text, result)
     return 0
 
 
@@ -69,7 +84,7 @@ def run_verify(args: argparse.Namespace) -> int:
     from affordlake.release.verify import verify_release
 
     report = verify_release(args.path, fast=args.fast)
-    if args.json:
+    if args.format == "json":
         print(json.dumps(report.to_json(), indent=1))
     else:
         print(report.text())
@@ -82,5 +97,5 @@ def run_diff(args: argparse.Namespace) -> int:
     from affordlake.release.diff import diff_releases
 
     changes = diff_releases(args.old, args.new)
-    print(json.dumps(changes.to_json(), indent=1) if args.json else changes.text())
+    print(json.dumps(changes.to_json(), indent=1) if args.format == "json" else changes.text())
     return 0

@@ -7,7 +7,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-from affordlake.cli_args import add_lake
+from affordlake.cli_args import SUMMARY_FORMATS, add_format, add_json_alias, add_lake
 from affordlake.errors import AffordlakeError
 from affordlake.schemas.interchange import SOURCES
 
@@ -58,8 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("serve", help="run the web survey (FastAPI + uvicorn)")
     add_lake(p)
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on")
+    p.add_argument("--port", type=int, default=8000, help="port to listen on")
     p.add_argument(
         "--attention-check",
         type=_attention_check,
@@ -85,12 +85,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         " or --admin-token-file",
     )
     p.add_argument("--max-responses", type=int, default=10, help="answers per participant")
-    p.add_argument("--log-level", default="info")
+    p.add_argument(
+        "--log-level",
+        default="info",
+        choices=("critical", "error", "warning", "info", "debug", "trace"),
+        help="uvicorn's log level",
+    )
     p.set_defaults(func=_serve)
 
     p = sub.add_parser("export", help="ingest the web survey's new answers into the lake")
     add_lake(p)
-    p.add_argument("--allow-rejects", action="store_true")
+    p.add_argument(
+        "--allow-rejects",
+        action="store_true",
+        help="ingest the accepted answers even when some are rejected",
+    )
     p.set_defaults(func=_export)
 
     p = sub.add_parser("hit", help="write an MTurk HIT input CSV and question template")
@@ -103,7 +112,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_lake(p)
     p.add_argument("--source", choices=SOURCES, default=None, help="only responses of this source")
     p.add_argument("--out", default=None, help="write the aggregated labels here as CSV")
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    add_format(p, SUMMARY_FORMATS, default="text")
+    add_json_alias(p)
     p.set_defaults(func=_agreement)
 
 
@@ -160,5 +170,5 @@ def _agreement(args: argparse.Namespace) -> int:
     from affordlake.survey.agreement import agreement_report, format_report
 
     report = agreement_report(args.lake, source=args.source, out=args.out)
-    print(report.to_json() if args.json else format_report(report))
+    print(report.to_json() if args.format == "json" else format_report(report))
     return 0

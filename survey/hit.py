@@ -2,7 +2,7 @@
 
 The template is a crowd-html-elements ``<crowd-form>``; the platform submits
 it as one ``Answer.taskAnswers`` column whose shape is documented in
-``docs/survey.md`` and read by ``affordlake ingest responses --format mturk``.
+``docs/survey.md`` and read by ``affordlake ingest responses --input-format mturk``.
 """
 
 from __future__ import annotations

@@ -127,7 +127,7 @@ def test_batch_results_file(lake, known, tmp_path, capsys):
     body[0]["robot_familiarity"] = {"never": True, "lt10": True, "gt10": False}  # two ticked
     rows[7]["Answer.taskAnswers"] = json.dumps(body)
     path = write(tmp_path / "Batch_5012345_batch_results.csv", rows)
-    argv = ["ingest", "responses", "--lake", str(lake.root), "--format", "mturk", str(path)]
+    argv = ["ingest", "responses", "--lake", str(lake.root), "--input-format", "mturk", str(path)]
     rc = main([*argv, "--allow-rejects"])
     err = capsys.readouterr()
     assert rc == 0
@@ -167,7 +167,7 @@ def test_batch_results_file(lake, known, tmp_path, capsys):
 def test_not_a_batch_results_file(lake, tmp_path):
     path = tmp_path / "plain.csv"
     path.write_text("episode_id,participant_id\nx,y\n")
-    argv = ["ingest", "responses", "--lake", str(lake.root), "--format", "mturk", str(path)]
+    argv = ["ingest", "responses", "--lake", str(lake.root), "--input-format", "mturk", str(path)]
     assert main(argv) == 2
 
 

@@ -140,7 +140,7 @@ def test_verify_passes_then_names_each_tampering(bundle: Path, tmp_path, capsys)
     video.unlink()
     (copy / "data" / "smuggled.txt").write_text("not in the manifest")
     capsys.readouterr()
-    assert main(["release", "verify", str(copy), "--json"]) == 1
+    assert main(["release", "verify", str(copy), "--format", "json"]) == 1
     report = json.loads(capsys.readouterr().out)
     named = {p["path"]: p["problem"] for p in report["problems"]}
     rel = lambda p: p.relative_to(copy).as_posix()  # noqa: E731
