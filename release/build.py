@@ -1,7 +1,8 @@
 """``affordlake release build``: a lake's episodes and labels as one verified bundle.
 
-Everything is written into a temporary folder beside ``--out`` and renamed
-onto it at the end, so a failed build leaves nothing at ``--out``. The bytes
+Everything is written into a temporary folder beside ``--out``, flushed to disk
+and renamed onto it at the end, so a failed or killed build leaves nothing at
+``--out`` (the rerun removes the killed one's temporary folder). The bytes
 depend only on the lake and the arguments: tables sorted by key, manifests
 sorted, the Bagging-Date taken from the data, archives with fixed metadata.
 """
@@ -184,6 +185,8 @@ def build_release(
     tables["episodes"] = _bundle_paths(tables["episodes"], video)
 
     out.parent.mkdir(parents=True, exist_ok=True)
+    for stale in out.parent.glob(f".{out.name}.*.tmp"):  # a killed build's scratch folder
+        shutil.rmtree(stale, ignore_errors=True)
     scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
         root = scratch / out.name
