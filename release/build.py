@@ -25,7 +25,7 @@ from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.release import layout
 from affordlake.release.bag import BAGIT_TXT, bag_info_text, manifest_text, oxum, sha256_file
-from affordlake.release.card import SEED_PAPER, card
+from affordlake.release.card import SEED_PAPER_BIBTEX, card
 from affordlake.release.croissant import croissant
 from affordlake.release.selection import pick_episodes, selected_tables
 
@@ -119,34 +119,61 @@ def _release_date(tables: dict[str, pa.Table]) -> str:
     return max(days).date().isoformat() if days else "1970-01-01"
 
 
+# What each responses.source means for the RAI fields: the platform and how its labels came.
+PLATFORMS = {
+    "simulated": "affordlake survey simulate (a simulated crowd: a program, not people)",
+    "web": "affordlake web survey",
+    "mturk": "Amazon Mechanical Turk",
+    "in_the_wild": "in person, next to the robot (in the wild)",
+}
+PEOPLE_PROTOCOL = (
+    'People watch an episode video and tick every sentence that is true ("The robot pushed the'
+    ' object"), choose the most specific one, and may complete "The robot ___ the object"'
+    " freely; attention and consistency checks mark passed_quality_checks."
+)
+SIMULATED_PROTOCOL = (
+    "A simulated crowd (affordlake survey simulate) answers the survey's questions from a"
+    " model of perception of each episode's effect: no person labelled these responses"
+    " (source = simulated)."
+)
+
+
 def _rai(sources: dict[str, int], responses: int, episodes: int) -> dict:
+    """The RAI fields as the label sources make them true: people, a simulated crowd, or both."""
     simulated = sources.get("simulated", 0)
+    people = responses - simulated
     per_item = round(responses / episodes, 2) if episodes else 0
-    crowd = (
-        "Labels come from a simulated crowd (a program standing in for people)"
-        if simulated == responses and responses
-        else "Labels come from survey answers (web, MTurk, in the wild; simulated ones marked"
-        " source = simulated)"
+    protocol = []
+    if people:
+        protocol.append(PEOPLE_PROTOCOL)
+    if simulated:
+        protocol.append(SIMULATED_PROTOCOL)
+    counts = ", ".join(f"{n} {s}" for s, n in sorted(sources.items())) or "no responses"
+    demographics = (
+        "participants.robot_familiarity, sex and english_first, as self-reported (nullable);"
+        " ids are keyed hashes of platform ids"
     )
+    if not people:
+        demographics = (
+            "None: no person annotated; the simulated participants' robot_familiarity, sex and"
+            " english_first are drawn by the simulated crowd"
+        )
+    elif simulated:
+        demographics += "; simulated participants' values are drawn by the simulated crowd"
     return {
         "rai:dataCollection": "Episodes simulated in PyBullet: a Franka Panda arm makes a random"
         " straight-line motion at one of 9 YCB objects; poses, contacts and video are logged"
         " per episode (MCAP).",
-        "rai:dataCollectionType": ["Simulation", "Crowdsourcing"],
-        "rai:dataAnnotationProtocol": "People watch an episode video and tick every sentence"
-        ' that is true ("The robot pushed the object"), choose the most specific one, and may'
-        ' complete "The robot ___ the object" freely; attention and consistency checks mark'
-        " passed_quality_checks. " + crowd + ".",
-        "rai:dataAnnotationPlatform": ["affordlake web survey", "Amazon Mechanical Turk"],
+        "rai:dataCollectionType": ["Simulation"] + (["Crowdsourcing"] if people else []),
+        "rai:dataAnnotationProtocol": " ".join(protocol or ["No labels: no responses."])
+        + f" Responses by source: {counts}.",
+        "rai:dataAnnotationPlatform": [PLATFORMS.get(s, s) for s in sorted(sources)],
         "rai:annotationsPerItem": f"{per_item} responses per episode on average",
-        "rai:annotatorDemographics": "participants.robot_familiarity, sex and english_first, as"
-        " self-reported (nullable); ids are keyed hashes of platform ids",
-        "rai:machineAnnotationTools": ["affordlake survey simulate (simulated crowd)"]
-        if simulated
-        else [],
+        "rai:annotatorDemographics": demographics,
+        "rai:machineAnnotationTools": [PLATFORMS["simulated"]] if simulated else [],
         "rai:dataLimitations": "Simulated physics and a stand-in robot (Panda, not the paper's"
-        " Jaco); procedural objects approximate the YCB shapes; simulated-crowd labels are not"
-        " human judgements.",
+        " Jaco); procedural objects approximate the YCB shapes"
+        + ("; simulated-crowd labels are not human judgements." if simulated else "."),
         "rai:dataBiases": "Actions are drawn from one action space per the seed paper; label"
         " frequencies follow that distribution, not everyday manipulation.",
         "rai:personalSensitiveInformation": "None: participant ids are pseudonyms; no raw worker"
@@ -165,12 +192,18 @@ def build_release(
     license_id: str = DEFAULT_LICENSE,
     archive: str | None = None,
     max_table_bytes: int = MAX_TABLE_FILE_BYTES,
+    url: str | None = None,
+    creators: tuple[str, ...] = (),
 ) -> BuildResult:
+    """``url`` (the dataset's web page) and ``creators`` go into the card and Croissant;
+    without them those fields are left out rather than made up."""
     from affordlake.queries.connection import connect
     from affordlake.release.archive import write_archive
     from affordlake.tables import lake_state
 
     out = Path(out)
+    if url is not None and not re.match(r"^https?://[^\s/]+", url):
+        raise AffordlakeError(f"--url {url!r}: expected an http(s) URL")
     if not VERSION_RE.match(version):
         raise AffordlakeError(f"--version {version!r}: expected X.Y.Z (e.g. 1.0.0)")
     _check_out(out)
@@ -224,6 +257,8 @@ def build_release(
             tables=tables,
             has_videos=has_videos,
             date=date,
+            url=url,
+            creators=tuple(creators),
         )
         if archive_path is not None:
             tmp_archive = scratch / archive_path.name
@@ -318,6 +353,8 @@ def _write_tag_files(root: Path, **k) -> None:
             lake_state=k["state"],
             where=k["where"],
             has_videos=k["has_videos"],
+            url=k["url"],
+            creators=k["creators"],
         )
     )
     table_files = {t: [(rel, sizes[rel], digests[rel]) for rel in files[t]] for t in files}
@@ -334,7 +371,9 @@ def _write_tag_files(root: Path, **k) -> None:
         table_files=table_files,
         has_videos=k["has_videos"],
         rai=_rai(k["sources"], rows["responses"], rows["episodes"]),
-        cite=SEED_PAPER,
+        cite=SEED_PAPER_BIBTEX,
+        url=k["url"],
+        creators=k["creators"],
     )
     (root / layout.CROISSANT).write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
     (root / layout.BAGIT).write_text(BAGIT_TXT)

@@ -14,10 +14,27 @@ from affordlake.release.layout import RELEASE_TABLES
 from affordlake.schemas.dictionary import table_section
 from affordlake.schemas.tables import table_schema
 
-SEED_PAPER = (
-    'Allevato et al., "Learning Labeled Robot Affordance Models Using Simulations and'
-    ' Crowdsourcing"'
+# The seed paper as BibTeX: the card's citation block and Croissant's citeAs.
+SEED_PAPER_BIBTEX = """@inproceedings{allevato2020labeled,
+  title     = {Learning Labeled Robot Affordance Models Using Simulations and Crowdsourcing},
+  author    = {Allevato, Adam and Short, Elaine Schaertl and Pryor, Mitch and Thomaz, Andrea},
+  booktitle = {Robotics: Science and Systems (RSS)},
+  year      = {2020}
+}"""
+# The Hub's size_categories, smallest first; the last has no upper bound.
+SIZE_CATEGORIES = (
+    (1_000, "n<1K"),
+    (10_000, "1K<n<10K"),
+    (100_000, "10K<n<100K"),
+    (1_000_000, "100K<n<1M"),
+    (10_000_000, "1M<n<10M"),
+    (100_000_000, "10M<n<100M"),
+    (1_000_000_000, "100M<n<1B"),
+    (10_000_000_000, "1B<n<10B"),
+    (100_000_000_000, "10B<n<100B"),
+    (1_000_000_000_000, "100B<n<1T"),
 )
+LARGEST_SIZE_CATEGORY = "n>1T"
 YCB = (
     'B. Calli, A. Walsman, A. Singh, S. Srinivasa, P. Abbeel, A. M. Dollar, "Benchmarking in'
     ' Manipulation Research Using the Yale-CMU-Berkeley Object and Model Set", IEEE Robotics &'
@@ -26,10 +43,11 @@ YCB = (
 
 
 def size_category(n: int) -> str:
-    for limit, name in ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K")):
+    """The Hub's size category of ``n`` examples (episodes)."""
+    for limit, name in SIZE_CATEGORIES:
         if n < limit:
             return name
-    return "100K<n<1M" if n < 1_000_000 else "n>1M"
+    return LARGEST_SIZE_CATEGORY
 
 
 def annotations_creators(sources: dict[str, int]) -> list[str]:
@@ -79,11 +97,14 @@ def card(
     lake_state: dict,
     where: str | None,
     has_videos: bool,
+    url: str | None = None,
+    creators: tuple[str, ...] = (),
 ) -> str:
     yaml = [
         "---",
         f"pretty_name: {json.dumps(title)}",
         f"license: {license_id.lower()}",
+        *_yaml_list("language", ["en"]),  # the labels and freeform answers are English
         *_yaml_list("task_categories", ["robotics"]),
         *_yaml_list("tags", ["affordance", "pybullet", "mcap", "ycb", "crowdsourcing"]),
         *_yaml_list("annotations_creators", annotations_creators(sources)),
@@ -104,6 +125,8 @@ def card(
         " a random straight-line motion at a YCB object in PyBullet, and answers say what"
         ' happened ("The robot pushed the object"). Built by `affordlake release build`.',
         "",
+        *([f"Homepage: {url}", ""] if url else []),
+        *([f"Created by: {', '.join(creators)}.", ""] if creators else []),
         "## Contents",
         "",
         f"- {episodes} episodes of {len(objects)} objects ({', '.join(objects)});"
@@ -159,8 +182,13 @@ def card(
     body += [
         "## Citation",
         "",
-        f"- The seed paper: {SEED_PAPER}.",
-        f"- The YCB object set: {YCB}.",
+        "The seed paper, whose protocol these episodes and labels follow:",
+        "",
+        "```bibtex",
+        SEED_PAPER_BIBTEX,
+        "```",
+        "",
+        f"The YCB object set: {YCB}.",
         "",
     ]
     return "\n".join(yaml + body)

@@ -35,6 +35,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--no-video", action="store_true", help="leave the MP4 files out")
     b.add_argument("--license", default="CC-BY-4.0", metavar="ID", help="SPDX license id")
     b.add_argument("--archive", choices=ARCHIVES, default=None, help="also write DIR.<kind>")
+    b.add_argument(
+        "--url",
+        default=None,
+        metavar="URL",
+        help="the dataset's web page, for Croissant's url and the card (none: left out)",
+    )
+    b.add_argument(
+        "--creator",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a person who made the dataset (repeat for several; none: left out)",
+    )
     add_summary(b)
     b.set_defaults(func=run_build)
 
@@ -66,6 +79,8 @@ def run_build(args: argparse.Namespace) -> int:
         video=not args.no_video,
         license_id=args.license,
         archive=args.archive,
+        url=args.url,
+        creators=tuple(args.creator),
     )
     rows = ", ".join(f"{k} {v}" for k, v in result.rows.items())
     text = (

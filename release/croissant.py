@@ -111,7 +111,10 @@ def croissant(
     has_videos: bool,
     rai: dict[str, object],
     cite: str,
+    url: str | None = None,
+    creators: tuple[str, ...] = (),
 ) -> dict:
+    """The document; ``url`` and ``creators`` (from ``release build``) are left out when unknown."""
     distribution: list[dict] = []
     record_sets = []
     for table, files in table_files.items():
@@ -170,8 +173,8 @@ def croissant(
         "description": description,
         "version": version,
         "license": license_url,
-        "url": "https://github.com/affordlake/affordlake",
-        "creator": {"@type": "sc:Organization", "name": "affordlake"},
+        **({"url": url} if url else {}),
+        **({"creator": [{"@type": "sc:Person", "name": c} for c in creators]} if creators else {}),
         "datePublished": date,
         "citeAs": cite,
         "keywords": ["robotics", "affordance", "PyBullet", "MCAP", "YCB", "crowdsourcing"],

@@ -1,0 +1,115 @@
+"""Release metadata the Hub and Croissant accept, and that is true to the lake it came from."""
+
+from __future__ import annotations
+
+import json
+
+from release_helpers import tiny_release_lake
+
+from affordlake.cli import main
+from affordlake.release import layout
+from affordlake.release.card import size_category
+
+# The Hub's size_categories (huggingface.co dataset cards), smallest first.
+HUB_SIZE_CATEGORIES = [
+    "n<1K",
+    "1K<n<10K",
+    "10K<n<100K",
+    "100K<n<1M",
+    "1M<n<10M",
+    "10M<n<100M",
+    "100M<n<1B",
+    "1B<n<10B",
+    "10B<n<100B",
+    "100B<n<1T",
+    "n>1T",
+]
+
+
+def test_size_categories_are_the_hub_s_values():
+    sizes = [0, 999, 1_000, 99_999, 100_000, 1_000_000, 5 * 10**7, 10**9, 10**11, 10**12, 10**15]
+    got = [size_category(n) for n in sizes]
+    assert got == [
+        "n<1K",
+        "n<1K",
+        "1K<n<10K",
+        "10K<n<100K",
+        "100K<n<1M",
+        "1M<n<10M",
+        "10M<n<100M",
+        "1B<n<10B",
+        "100B<n<1T",
+        "n>1T",
+        "n>1T",
+    ]
+    assert set(got) <= set(HUB_SIZE_CATEGORIES)
+
+
+def _build(lake, out, *extra: str) -> int:
+    argv = ["release", "build", "--lake", str(lake.root), "--out", str(out), "--version", "1.0.0"]
+    return main([*argv, "--quiet", *extra])
+
+
+def _card_yaml(out) -> str:
+    text = (out / layout.CARD).read_text()
+    return text.split("---\n")[1]
+
+
+def test_a_release_of_simulated_labels_says_so_everywhere(tmp_path):
+    import mlcroissant as mlc
+
+    lake = tiny_release_lake(tmp_path / "lake", source="simulated")
+    out = tmp_path / "rel"
+    assert _build(lake, out) == 0
+    yaml = _card_yaml(out)
+    assert 'language:\n- "en"\n' in yaml and 'size_categories:\n- "n<1K"\n' in yaml
+    card = (out / layout.CARD).read_text()
+    assert "```bibtex\n@inproceedings{" in card
+    assert "title     = {Learning Labeled Robot Affordance Models Using Simulations" in card
+    doc = json.loads((out / layout.CROISSANT).read_text())
+    assert doc["citeAs"].startswith("@inproceedings{")
+    assert "url" not in doc and "creator" not in doc  # not given: left out, not made up
+    assert doc["rai:dataCollectionType"] == ["Simulation"]
+    assert "no person labelled" in doc["rai:dataAnnotationProtocol"]
+    assert "People watch" not in doc["rai:dataAnnotationProtocol"]
+    assert doc["rai:dataAnnotationPlatform"] == [
+        "affordlake survey simulate (a simulated crowd: a program, not people)"
+    ]
+    assert doc["rai:annotatorDemographics"].startswith("None: no person annotated")
+    mlc.Dataset(jsonld=out / layout.CROISSANT)  # validates (raises on errors)
+
+
+def test_a_release_of_people_s_labels_with_url_and_creators(tmp_path):
+    import mlcroissant as mlc
+
+    lake = tiny_release_lake(tmp_path / "lake", source="web")
+    out = tmp_path / "rel"
+    extra = [
+        "--url",
+        "https://example.org/affordances",
+        "--creator",
+        "Ada L.",
+        "--creator",
+        "B. K.",
+    ]
+    assert _build(lake, out, *extra) == 0
+    doc = json.loads((out / layout.CROISSANT).read_text())
+    assert doc["url"] == "https://example.org/affordances"
+    assert [c["name"] for c in doc["creator"]] == ["Ada L.", "B. K."]
+    assert doc["rai:dataCollectionType"] == ["Simulation", "Crowdsourcing"]
+    assert doc["rai:dataAnnotationPlatform"] == ["affordlake web survey"]
+    assert doc["rai:dataAnnotationProtocol"].startswith("People watch")
+    assert doc["rai:machineAnnotationTools"] == []
+    card = (out / layout.CARD).read_text()
+    assert "Homepage: https://example.org/affordances" in card and "Ada L., B. K." in card
+    ds = mlc.Dataset(jsonld=out / layout.CROISSANT)
+    assert ds.metadata.url == "https://example.org/affordances"
+
+
+def test_a_url_that_is_not_one_is_refused_in_one_line(tmp_path, capsys):
+    lake = tiny_release_lake(tmp_path / "lake", episodes=1)
+    out = tmp_path / "rel"
+    assert _build(lake, out, "--url", "example.org") == 2
+    err = capsys.readouterr().err
+    assert err == "affordlake: error: --url 'example.org': expected an http(s) URL\n"
+    assert not out.exists()
