@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "affordlake.release.commands",  # release
     "affordlake.models.commands",  # train, predict, select-action, report
     "affordlake.demo",  # demo
+    "affordlake.completion",  # completion
 )
 
 

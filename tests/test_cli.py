@@ -104,3 +104,12 @@ def test_quiet_prints_nothing_but_errors(lake, tmp_path, capsys):
     assert main(["ingest", "responses", "--lake", str(lake.root), str(answers), "-q"]) == 1
     out, err = capsys.readouterr()
     assert out == "" and "unknown episode 'no-such-episode'" in err
+
+
+@pytest.mark.parametrize("shell", ["bash", "zsh"])
+def test_completion_scripts_know_every_subcommand_and_option(shell, capsys):
+    pytest.importorskip("shtab")
+    assert main(["completion", shell]) == 0
+    script = capsys.readouterr().out
+    for word in ("release", "compact", "select-action", "--input-format", "--admin-token-file"):
+        assert word in script, word
