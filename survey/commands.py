@@ -7,7 +7,14 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-from affordlake.cli_args import SUMMARY_FORMATS, add_format, add_json_alias, add_lake
+from affordlake.cli_args import (
+    SUMMARY_FORMATS,
+    add_format,
+    add_json_alias,
+    add_lake,
+    add_summary,
+    print_summary,
+)
 from affordlake.errors import AffordlakeError
 from affordlake.schemas.interchange import SOURCES
 
@@ -54,6 +61,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_lake(p)
     p.add_argument("--responses", type=int, default=448, help="number of answers (paper: 448)")
     p.add_argument("--seed", type=int, default=0, help="the crowd's seed (same seed, same answers)")
+    add_summary(p)
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("serve", help="run the web survey (FastAPI + uvicorn)")
@@ -100,6 +108,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="ingest the accepted answers even when some are rejected",
     )
+    add_summary(p)
     p.set_defaults(func=_export)
 
     p = sub.add_parser("hit", help="write an MTurk HIT input CSV and question template")
@@ -122,11 +131,12 @@ def _simulate(args: argparse.Namespace) -> int:
     from affordlake.survey.crowd_stats import format_stats
 
     summary = simulate_crowd(args.lake, responses=args.responses, seed=args.seed)
-    print(format_stats(summary.stats))
-    print(
-        f"ingested {summary.accepted} simulated responses (source=simulated: a stand-in for"
-        f" people) from {summary.participants} simulated participants, batch {summary.batch_id}"
+    text = (
+        f"{format_stats(summary.stats)}\ningested {summary.accepted} simulated responses"
+        " (source=simulated: a stand-in for people) from"
+        f" {summary.participants} simulated participants, batch {summary.batch_id}"
     )
+    print_summary(args, text, summary)
     return 0
 
 
@@ -151,9 +161,10 @@ def _export(args: argparse.Namespace) -> int:
 
     result = export_answers(args.lake, allow_rejects=args.allow_rejects)
     if not result.exported and result.path is None:
-        print("no new web answers to export")
+        text = "no new web answers to export"
     else:
-        print(f"exported {result.exported} web answers ({result.path}), batch {result.batch_id}")
+        text = f"exported {result.exported} web answers ({result.path}), batch {result.batch_id}"
+    print_summary(args, text, result)
     return 0
 
 

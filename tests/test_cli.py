@@ -76,6 +76,7 @@ def test_every_writing_command_prints_a_json_summary_that_parses(lake, tmp_path,
         "ingest episodes": (["ingest", "episodes", "--lake", root], "files"),
         "ingest responses": (["ingest", "responses", "--lake", root, str(answers)], "accepted"),
         "lake compact": (["lake", "compact", "--lake", root], "files_after"),
+        "survey export": (["survey", "export", "--lake", root], "exported"),
         "release build": (
             ["release", "build", "--lake", root, "--out", str(tmp_path / "rel")]
             + ["--version", "1.0.0"],
@@ -91,6 +92,7 @@ def test_every_writing_command_prints_a_json_summary_that_parses(lake, tmp_path,
     # the MCAPs match the sha256 the rows hold: scanned, unchanged
     assert (got["ingest episodes"]["files"], got["ingest episodes"]["unchanged"]) == (2, 2)
     assert (got["ingest responses"]["accepted"], got["ingest responses"]["rejected"]) == (1, 0)
+    assert got["survey export"] == {"exported": 0, "path": None, "batch_id": None, "rejected": 0}
     assert got["release build"]["episodes"] == 2
     assert got["release build"]["rows"]["responses"] == 3
     assert main(["release", "verify", str(tmp_path / "rel"), "--format", "json"]) == 0
