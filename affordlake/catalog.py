@@ -29,7 +29,7 @@ from pathlib import Path
 import duckdb
 
 from affordlake import atomic
-from affordlake.errors import AffordlakeError
+from affordlake.errors import AffordlakeError, CatalogBusy, CommitConflict, OldStore, StoreError
 from affordlake.lake import Lake
 
 ENV_CATALOG = "AFFORDLAKE_CATALOG"
@@ -53,7 +53,6 @@ PARQUET_OPTIONS = {
 }
 # SQLite answers "database is locked" at COMMIT while another process commits;
 # DuckLake does not retry that, so the store does (the transaction rolled back whole).
-RETRY_ERRORS = ("database is locked", "Transaction conflict")
 RETRY_SECONDS = 30.0
 # DuckLake's own retries of a commit it can rebase (concurrent appends; PostgreSQL).
 DUCKLAKE_RETRIES = 100
@@ -269,8 +268,8 @@ def _postgres_version(con: duckdb.DuckDBPyConnection, catalog: Catalog) -> str |
         con.execute(f"DETACH {alias}")
 
 
-def old_store_error(lake: Lake) -> AffordlakeError:
-    return AffordlakeError(
+def old_store_error(lake: Lake) -> OldStore:
+    return OldStore(
         f"{lake.root}: tables written by an older affordlake (meta/tables.json, the manifest"
         f" store); convert them with `affordlake lake migrate --lake {lake.root}`"
     )
@@ -348,13 +347,19 @@ def cursor() -> Iterator[duckdb.DuckDBPyConnection]:
         con.close()
 
 
-def retryable(exc: Exception) -> bool:
+def store_error(exc: duckdb.Error, message: str) -> StoreError:
+    """DuckDB's error as the store's kind of it, raised ``from exc`` by the caller.
+
+    The one place that reads DuckDB's messages: DuckLake says a commit met
+    another's as a ``TransactionException`` "Transaction conflict", and SQLite's
+    busy catalog as "database is locked" (of no class of its own).
+    """
     text = str(exc)
-    return any(marker in text for marker in RETRY_ERRORS)
-
-
-def is_conflict(exc: Exception) -> bool:
-    return "Transaction conflict" in str(exc)
+    if isinstance(exc, duckdb.TransactionException) or "Transaction conflict" in text:
+        return CommitConflict(message)
+    if "database is locked" in text:
+        return CatalogBusy(message)
+    return StoreError(message)
 
 
 def backoff(attempt: int) -> float:

@@ -1,4 +1,8 @@
-"""The one exception type users see as a one-line message."""
+"""affordlake's exceptions: what users see as one line, and the store's failures by kind.
+
+Code catches the kind it can handle (retry a busy catalog, refuse a conflicting
+replace) by class; the CLI prints any of them as ``affordlake: error: ...``.
+"""
 
 
 class AffordlakeError(Exception):
@@ -14,3 +18,23 @@ class AffordlakeError(Exception):
         super().__init__(message)
         if exit_code is not None:
             self.exit_code = exit_code
+
+
+class StoreError(AffordlakeError):
+    """The table store could not do what was asked; nothing was written."""
+
+
+class CommitConflict(StoreError):
+    """Another writer committed, since this one read, what it appends to or replaces."""
+
+
+class CatalogBusy(StoreError):
+    """The catalog is locked by another writer for now: the same commit may be retried."""
+
+
+class OldStore(StoreError):
+    """A lake of the manifest store (``meta/tables.json``): ``lake migrate`` converts it."""
+
+
+class NoTables(StoreError):
+    """A lake with no tables yet (no catalog)."""

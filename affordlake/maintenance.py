@@ -17,7 +17,7 @@ from datetime import timedelta
 import pyarrow as pa
 
 from affordlake import catalog, tables
-from affordlake.errors import AffordlakeError
+from affordlake.errors import AffordlakeError, NoTables
 from affordlake.lake import Lake
 
 DURATION = re.compile(r"^(\d+)\s*(s|m|h|d|w)$")
@@ -36,7 +36,7 @@ def parse_duration(text: str) -> timedelta:
 def _attached(lake: Lake) -> str:
     db = catalog.attach(lake, create=False)
     if db is None:
-        raise AffordlakeError(f"{lake.root}: no tables yet (no catalog at {lake.meta_dir})")
+        raise NoTables(f"{lake.root}: no tables yet (no catalog at {lake.meta_dir})")
     return db
 
 

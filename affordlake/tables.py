@@ -17,7 +17,6 @@ DuckDB (one snapshot for every table), or plain DuckDB with ``ATTACH
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import fcntl
 import json
 import re
@@ -29,15 +28,11 @@ import pyarrow as pa
 
 from affordlake import __version__, catalog
 from affordlake.atomic import write_text
-from affordlake.errors import AffordlakeError
+from affordlake.errors import AffordlakeError, CatalogBusy, CommitConflict
 from affordlake.lake import Lake
 from affordlake.schemas.tables import TABLES, table_schema
 
 COMMENT = re.compile(r"^schema_version=(\d+)")
-# (lake root, snapshot) an ingest's reads saw: a replace must not overwrite later commits
-_READ_AT: contextvars.ContextVar[tuple[str, int] | None] = contextvars.ContextVar(
-    "affordlake_read_at", default=None
-)
 
 
 def conform(table: str, data: pa.Table) -> pa.Table:
@@ -54,27 +49,27 @@ def conform(table: str, data: pa.Table) -> pa.Table:
 
 
 @contextlib.contextmanager
-def lake_lock(lake: Lake, name: str = "tables") -> Iterator[None]:
+def lake_lock(lake: Lake, name: str = "tables") -> Iterator[int | None]:
     """An exclusive lock on one activity of a lake, across local processes (``meta/.NAME.lock``).
 
     ``commit`` takes the ``tables`` lock for its own write (SQLite answers a
     second committer "database is locked"); an ingest takes the ``ingest`` lock
     around its read-judge-commit, so two ingests cannot both accept the same
     response. With a PostgreSQL catalog on many machines the lock covers one
-    machine; DuckLake's conflict checks cover the rest (docs/lake.md).
+    machine; DuckLake's conflict checks cover the rest (docs/lake.md), and the
+    ``ingest`` lock yields the snapshot the ingest reads: passed to ``commit``
+    as ``read_at``, a replace refuses to overwrite a later commit.
     """
     lake.meta_dir.mkdir(parents=True, exist_ok=True)
     with open(lake.meta_dir / f".{name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        token = None
-        if name == "ingest":  # what the ingest reads is this snapshot: commit checks it
+        read_at = None
+        if name == "ingest":
             with contextlib.suppress(AffordlakeError):  # an old lake: migrate's own lock
-                token = _READ_AT.set((str(lake.root), lake_state(lake)["snapshot_id"]))
+                read_at = lake_state(lake)["snapshot_id"]
         try:
-            yield
+            yield read_at
         finally:
-            if token is not None:
-                _READ_AT.reset(token)
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
@@ -214,20 +209,18 @@ def _write(
     db: str,
     append: Mapping[str, pa.Table],
     replace: Mapping[str, pa.Table],
+    read_at: int | None,
 ) -> tuple[int, dict[str, int]]:
     """The batch as one DuckLake transaction; returns its snapshot id and the written tables' rows."""
     versions = table_versions(con, db)  # outside: the catalog is busy inside the transaction
     con.execute("BEGIN")
     try:
-        read_at = _READ_AT.get()
-        if replace and read_at is not None and read_at[0] == str(lake.root):
+        if replace and read_at is not None:
             later = con.execute(
-                f"SELECT count(*) FROM {db}.snapshots() WHERE snapshot_id > ?", [read_at[1]]
+                f"SELECT count(*) FROM {db}.snapshots() WHERE snapshot_id > ?", [read_at]
             ).fetchone()[0]
             if later:  # another node committed after this ingest read: its rows would be lost
-                raise duckdb.TransactionException(
-                    "Transaction conflict - the tables changed after they were read"
-                )
+                raise CommitConflict(f"{lake.root}: the tables changed after they were read")
         for name in TABLES:
             if name not in versions:
                 _create(con, db, name)
@@ -293,6 +286,7 @@ def commit(
     append: Mapping[str, pa.Table] | None = None,
     replace: Mapping[str, pa.Table] | None = None,
     migrating: bool = False,
+    read_at: int | None = None,
 ) -> int:
     """Add rows to (``append``) or replace (``replace``) several tables in one DuckLake transaction.
 
@@ -302,7 +296,9 @@ def commit(
     busy SQLite catalog ("database is locked") or an append DuckLake could not
     rebase is retried for up to ``catalog.RETRY_SECONDS``, while a replace that
     conflicts fails with a clear error (its rows came from a stale read). (``migrating``:
-    only ``lake migrate`` writes a lake that still has the old manifest.)
+    only ``lake migrate`` writes a lake that still has the old manifest.) ``read_at``:
+    the snapshot the replaced rows were computed from (``lake_lock(lake, "ingest")``
+    yields it); a commit after it makes a replace a ``CommitConflict``.
     """
     append = {k: conform(k, v) for k, v in (append or {}).items() if v.num_rows}
     replace = {k: conform(k, v) for k, v in (replace or {}).items()}
@@ -318,22 +314,26 @@ def commit(
                             f"SELECT id FROM ducklake_current_snapshot('{db}')"
                         ).fetchone()[0]
                         return int(number)
-                    number, rows = _write(lake, con, db, append, replace)
+                    number, rows = _write(lake, con, db, append, replace, read_at)
                     break
-                except duckdb.Error as exc:
+                except (duckdb.Error, CommitConflict) as exc:
                     attempt += 1
                     text = " ".join(str(exc).split())[:300]
-                    if catalog.is_conflict(exc) and replace:
+                    error = exc
+                    if isinstance(exc, duckdb.Error):
+                        error = catalog.store_error(
+                            exc, f"{lake.root}: commit failed, nothing was written ({text})"
+                        )
+                    if isinstance(error, CommitConflict) and replace:
                         # the replacement was computed from rows another writer has changed
                         # since: writing it again would lose that writer's rows
-                        raise AffordlakeError(
+                        raise CommitConflict(
                             f"{lake.root}: another writer changed {', '.join(replace)} meanwhile;"
                             f" nothing was written, run the command again ({text})"
                         ) from exc
-                    if not catalog.retryable(exc) or waited > catalog.RETRY_SECONDS:
-                        raise AffordlakeError(
-                            f"{lake.root}: commit failed, nothing was written ({text})"
-                        ) from exc
+                    retry = isinstance(error, (CommitConflict, CatalogBusy))
+                    if not retry or waited > catalog.RETRY_SECONDS:
+                        raise error from exc
                     waited += catalog.backoff(attempt)
         write_info(lake, number, rows)
     return number

@@ -161,7 +161,7 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
     lake = Lake(Path(lake_root))
     report = EpisodeIngestReport()
     now = datetime.now(UTC)
-    with lake_lock(lake, "ingest"):
+    with lake_lock(lake, "ingest") as read_at:
         existing = tables.read_table(lake, "episodes")
         by_path = {
             r["mcap_path"]: r
@@ -179,7 +179,9 @@ def ingest_episodes(lake_root: Path | str, workers: int | None = None) -> Episod
         report.errors = sorted((s.rel, s.error) for s in found.errors.values())
         append, replace = _changes(lake, existing, found, report, now)
         if append or replace:
-            report.snapshot_id = tables.commit(lake, append=append, replace=replace)
+            report.snapshot_id = tables.commit(
+                lake, append=append, replace=replace, read_at=read_at
+            )
         if new_cache != cache:  # an unchanged rescan writes nothing
             lake.cache_dir.mkdir(parents=True, exist_ok=True)
             write_text(lake.cache_dir / CACHE_NAME, json.dumps(new_cache, sort_keys=True))

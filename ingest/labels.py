@@ -31,7 +31,7 @@ def derive_labels(
     force: bool = False,
 ) -> int:
     lake = Lake(Path(lake_root))
-    with lake_lock(lake, "ingest"):
+    with lake_lock(lake, "ingest") as read_at:
         responses = tables.read_table(lake, "responses", ["source", "freeform", "canonical_label"])
         rows = responses.to_pylist()
         if source:
@@ -54,6 +54,6 @@ def derive_labels(
                 f"responses already use labels the new vocabulary lacks: {', '.join(orphans)}"
                 " (--force to write anyway)"
             )
-        tables.commit(lake, replace={"labels": result.table()})
+        tables.commit(lake, replace={"labels": result.table()}, read_at=read_at)
         print(f"labels table replaced: {len(result.kept)} labels")
     return 0

@@ -110,7 +110,7 @@ def ingest_responses(
         raise AffordlakeError(f"{path}: cannot read ({exc.strerror})") from exc
     batch_id = batch_id_of(content, fmt, source)
     report = IngestReport(source_file=path.name, format=fmt, batch_id=batch_id)
-    with lake_lock(lake, "ingest"):
+    with lake_lock(lake, "ingest") as read_at:
         batches = tables.read_table(lake, "ingest_batches")
         previous = batches.filter(pc.equal(batches["batch_id"], batch_id)).to_pylist()
         if previous and previous[-1]["status"] == "committed":
@@ -144,6 +144,7 @@ def ingest_responses(
             lake,
             append={k: tables.conform(k, v) for k, v in append.items()},
             replace={k: tables.conform(k, v) for k, v in replace.items()},
+            read_at=read_at,
         )
         report.committed = take
     return report

@@ -113,3 +113,33 @@ def test_episode_files_are_every_mcap_in_path_order_without_temporary_files(tmp_
         "a/b/y.mcap", "a/x.mcap", "a-b/x.mcap", "a.c/z.mcap"
     ]  # fmt: skip
     assert Lake(tmp_path / "none").episode_files() == []
+
+
+def test_a_replace_computed_from_an_older_snapshot_is_a_commit_conflict(tmp_path):
+    from affordlake.errors import CommitConflict
+
+    lake = Lake(tmp_path)
+    first = tables.commit(lake, replace={"labels": _labels(3)})
+    with tables.lake_lock(lake, "ingest") as read_at:
+        assert read_at == first
+        tables.commit(lake, replace={"labels": _labels(4)})  # another writer, meanwhile
+        with pytest.raises(CommitConflict, match="another writer changed labels meanwhile"):
+            tables.commit(lake, replace={"labels": _labels(5)}, read_at=read_at)
+    assert tables.table_rows(lake, "labels") == 4  # the conflicting replace wrote nothing
+
+
+def test_duckdb_errors_become_the_store_s_kinds():
+    import duckdb
+
+    from affordlake import catalog
+    from affordlake.errors import CatalogBusy, CommitConflict, StoreError
+
+    cases = [
+        (duckdb.TransactionException("Transaction conflict: table changed"), CommitConflict),
+        (duckdb.IOException("database is locked"), CatalogBusy),
+        (duckdb.BinderException("no such column"), StoreError),
+    ]
+    for exc, kind in cases:
+        error = catalog.store_error(exc, "x: commit failed")
+        assert type(error) is kind and isinstance(error, AffordlakeError)
+        assert str(error) == "x: commit failed"
