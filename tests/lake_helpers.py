@@ -104,3 +104,23 @@ def responses_csv(path: Path, episode_ids: list[str], rows: int, prefix: str) ->
                 ]
             )
     return path
+
+
+def assert_files_match_the_catalog(
+    lake: Lake, names: tuple[str, ...] = ("responses", "response_labels", "labels")
+) -> None:
+    """Every data file the catalog lists for ``names`` opens, and no other is left on disk."""
+    from affordlake import catalog
+
+    db = catalog.attach(lake, create=False)
+    with catalog.cursor() as con:
+        listed = {
+            r[0]
+            for t in names
+            for r in con.execute(
+                f"SELECT data_file FROM ducklake_list_files('{db}', '{t}')"
+            ).fetchall()
+        }
+        for path in listed:
+            con.execute(f"SELECT count(*) FROM read_parquet('{path}')").fetchone()
+    assert {str(p) for p in lake.tables_dir.rglob("*.parquet")} == listed

@@ -20,9 +20,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from lake_helpers import responses_batch
+from lake_helpers import assert_files_match_the_catalog, responses_batch
 
-from affordlake import catalog, tables
+from affordlake import tables
 from affordlake.cli import main
 from affordlake.lake import Lake
 from affordlake.queries.runner import run_query, run_sql
@@ -78,19 +78,6 @@ def _lake_view(lake: Lake) -> dict:
     }
 
 
-def _files_match_the_catalog(lake: Lake) -> None:
-    db = catalog.attach(lake, create=False)
-    with catalog.cursor() as con:
-        listed = {
-            r[0]
-            for t in ("responses", "response_labels", "labels")
-            for r in con.execute(
-                f"SELECT data_file FROM ducklake_list_files('{db}', '{t}')"
-            ).fetchall()
-        }
-    assert {str(p) for p in lake.tables_dir.rglob("*.parquet")} == listed
-
-
 @pytest.mark.slow  # about 10 processes of a few seconds each
 def test_lake_compact_killed_anywhere_loses_nothing_and_a_rerun_finishes(tmp_path):
     template = Lake(tmp_path / "template")
@@ -110,7 +97,7 @@ def test_lake_compact_killed_anywhere_loses_nothing_and_a_rerun_finishes(tmp_pat
         assert _lake_view(lake) == before, f"killed {delay} s into compact"
         assert main(["lake", "compact", "--lake", str(root), "--keep-snapshots", "1"]) == 0
         assert _lake_view(lake) == before
-        _files_match_the_catalog(lake)
+        assert_files_match_the_catalog(lake)
     assert landed >= 3, f"only {landed} of 6 kills landed before compact finished"
 
 

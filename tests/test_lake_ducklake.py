@@ -12,7 +12,7 @@ import sys
 import textwrap
 
 import pytest
-from lake_helpers import responses_batch, write_old_store
+from lake_helpers import assert_files_match_the_catalog, responses_batch, write_old_store
 
 from affordlake import catalog, tables
 from affordlake.cli import main
@@ -71,19 +71,7 @@ def test_compact_merges_expires_and_keeps_what_kept_snapshots_need(tmp_path, cap
     with pytest.raises(AffordlakeError, match=f"no snapshot {ids[0]}"):
         connect(lake, snapshot=ids[0])
     # every file the catalog lists opens, and nothing else is left in the data path
-    db = catalog.attach(lake, create=False)
-    with catalog.cursor() as con:
-        listed = {
-            r[0]
-            for t in ("responses", "response_labels", "labels")
-            for r in con.execute(
-                f"SELECT data_file FROM ducklake_list_files('{db}', '{t}')"
-            ).fetchall()
-        }
-        for path in listed:
-            con.execute(f"SELECT count(*) FROM read_parquet('{path}')").fetchone()
-    on_disk = {str(p) for p in lake.tables_dir.rglob("*.parquet")}
-    assert on_disk == listed
+    assert_files_match_the_catalog(lake)
 
 
 def test_migrate_converts_an_old_lake_checks_it_and_only_then_removes_the_originals(
