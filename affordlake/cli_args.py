@@ -7,6 +7,7 @@ stays fast. A subcommand says what it needs with one call each::
     add_lake(p, create=True)    # --lake DIR, created if missing (simulate)
     add_format(p)               # --format table|csv|json|parquet (a command's result)
     add_summary(p)              # --format text|json and --quiet (a writing command's summary)
+    add_report_format(p)        # --format text|json (a report; old --json kept)
 
 and choices come from the constants that define them (``choices=SOURCES``),
 never from a copy. ``--format`` is always what a command *prints*; what it
@@ -96,8 +97,10 @@ def add_format(
     )
 
 
-def add_json_alias(parser: argparse.ArgumentParser) -> None:
-    """The old ``--json`` of a command now on ``--format``: kept as a deprecated spelling."""
+def add_report_format(parser: argparse.ArgumentParser) -> None:
+    """``--format text|json`` for a command that prints a report, and its old ``--json``
+    (kept as a deprecated spelling of ``--format json``)."""
+    add_format(parser, SUMMARY_FORMATS, default="text")
     parser.add_argument(
         "--json",
         dest="format",

@@ -5,14 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from affordlake.cli_args import (
-    SUMMARY_FORMATS,
-    add_format,
-    add_json_alias,
-    add_lake,
-    add_summary,
-    print_summary,
-)
+from affordlake.cli_args import add_lake, add_report_format, add_summary, print_summary
 from affordlake.release.layout import ARCHIVES
 
 
@@ -56,15 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "path", type=Path, metavar="DIR_OR_ARCHIVE", help="a release folder, .tar.zst or .zip"
     )
     v.add_argument("--fast", action="store_true", help="sizes and counts only (no hashing)")
-    add_format(v, SUMMARY_FORMATS, default="text")
-    add_json_alias(v)
+    add_report_format(v)
     v.set_defaults(func=run_verify)
 
     d = sub.add_parser("diff", help="episodes, responses, schema and vocabulary changes")
     d.add_argument("old", type=Path, metavar="OLD", help="the older release (folder or archive)")
     d.add_argument("new", type=Path, metavar="NEW", help="the newer release (folder or archive)")
-    add_format(d, SUMMARY_FORMATS, default="text")
-    add_json_alias(d)
+    add_report_format(d)
     d.set_defaults(func=run_diff)
 
 

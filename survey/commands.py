@@ -7,14 +7,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-from affordlake.cli_args import (
-    SUMMARY_FORMATS,
-    add_format,
-    add_json_alias,
-    add_lake,
-    add_summary,
-    print_summary,
-)
+from affordlake.cli_args import add_lake, add_report_format, add_summary, print_summary
 from affordlake.errors import AffordlakeError
 from affordlake.schemas.interchange import SOURCES
 
@@ -121,8 +114,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_lake(p)
     p.add_argument("--source", choices=SOURCES, default=None, help="only responses of this source")
     p.add_argument("--out", default=None, help="write the aggregated labels here as CSV")
-    add_format(p, SUMMARY_FORMATS, default="text")
-    add_json_alias(p)
+    add_report_format(p)
     p.set_defaults(func=_agreement)
 
 
