@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 from affordlake.errors import AffordlakeError
@@ -86,11 +86,15 @@ def required_lake(args: argparse.Namespace) -> Path:
 
 
 def add_format(
-    parser: argparse.ArgumentParser, formats: tuple[str, ...] = FORMATS, default: str = "table"
+    parser: argparse.ArgumentParser,
+    formats: tuple[str, ...] = FORMATS,
+    default: str = "table",
+    value_type: Callable[[str], str] = str,
 ) -> None:
-    """``--format``: how a command prints its result."""
+    """``--format``: how a command prints its result (``value_type`` may refuse a value)."""
     parser.add_argument(
         "--format",
+        type=value_type,
         choices=formats,
         default=default,
         help=f"output format (default {default})",
@@ -110,9 +114,9 @@ def add_report_format(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_summary(parser: argparse.ArgumentParser) -> None:
+def add_summary(parser: argparse.ArgumentParser, value_type: Callable[[str], str] = str) -> None:
     """``--format text|json`` and ``--quiet`` for a command that writes: how it reports."""
-    add_format(parser, SUMMARY_FORMATS, default="text")
+    add_format(parser, SUMMARY_FORMATS, default="text", value_type=value_type)
     parser.add_argument(
         "-q",
         "--quiet",

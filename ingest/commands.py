@@ -13,7 +13,18 @@ import sys
 from pathlib import Path
 
 from affordlake.cli_args import add_lake, add_summary, print_summary
+from affordlake.errors import AffordlakeError
 from affordlake.schemas.interchange import INPUT_FORMATS, SOURCES
+
+
+def _output_format(text: str) -> str:
+    """``--format``'s value; an input format there is the old spelling, said in one line."""
+    if text in INPUT_FORMATS:
+        raise AffordlakeError(
+            f"--format {text}: the file's format is --input-format {text};"
+            " --format is what the command prints (text|json)"
+        )
+    return text
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -56,7 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="commit the accepted rows even when some are rejected (and exit 0)",
     )
-    add_summary(res)
+    add_summary(res, value_type=_output_format)
     res.set_defaults(func=_responses)
 
     labels = subparsers.add_parser("labels", help="the label vocabulary")

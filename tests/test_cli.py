@@ -115,3 +115,13 @@ def test_completion_scripts_know_every_subcommand_and_option(shell, capsys):
     script = capsys.readouterr().out
     for word in ("release", "compact", "select-action", "--input-format", "--admin-token-file"):
         assert word in script, word
+
+
+def test_the_old_input_format_spelling_is_a_one_line_error(tmp_path, capsys):
+    argv = ["ingest", "responses", "--lake", str(tmp_path), str(tmp_path / "a.csv")]
+    assert main([*argv, "--format", "mturk"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "affordlake: error: --format mturk: the file's format is --input-format mturk;"
+        " --format is what the command prints (text|json)\n"
+    )
