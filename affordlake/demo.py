@@ -29,10 +29,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Simulate, ingest, label (simulated crowd), query and plot, into one lake.",
     )
     p.add_argument("--lake", default="demo-lake", help="lake folder to create or resume")
-    p.add_argument("--episodes-per-object", type=int, default=EPISODES_PER_OBJECT)
-    p.add_argument("--responses", type=int, default=RESPONSES)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    p.add_argument(
+        "--episodes-per-object",
+        type=int,
+        default=EPISODES_PER_OBJECT,
+        help="episodes simulated of each of the 9 objects",
+    )
+    p.add_argument(
+        "--responses", type=int, default=RESPONSES, help="simulated answers (paper: 448)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the episodes and of the crowd")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="simulation worker processes",
+    )
     p.set_defaults(func=run)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from affordlake.cli_args import add_lake
+from affordlake.cli_args import add_lake, add_report_format, add_summary, print_summary
 from affordlake.release.layout import ARCHIVES, LEROBOT_DIR
 
 
@@ -34,18 +34,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help=f"also put the episodes' LeRobotDataset v3.0 export in {LEROBOT_DIR}/",
     )
+    b.add_argument(
+        "--url",
+        default=None,
+        metavar="URL",
+        help="the dataset's web page, for Croissant's url and the card (none: left out)",
+    )
+    b.add_argument(
+        "--creator",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a person who made the dataset (repeat for several; none: left out)",
+    )
+    add_summary(b)
     b.set_defaults(func=run_build)
 
     v = sub.add_parser("verify", help="check a release folder or archive against its manifests")
-    v.add_argument("path", type=Path, metavar="DIR_OR_ARCHIVE")
+    v.add_argument(
+        "path", type=Path, metavar="DIR_OR_ARCHIVE", help="a release folder, .tar.zst or .zip"
+    )
     v.add_argument("--fast", action="store_true", help="sizes and counts only (no hashing)")
-    v.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_report_format(v)
     v.set_defaults(func=run_verify)
 
     d = sub.add_parser("diff", help="episodes, responses, schema and vocabulary changes")
-    d.add_argument("old", type=Path, metavar="OLD")
-    d.add_argument("new", type=Path, metavar="NEW")
-    d.add_argument("--json", action="store_true", help="print the changes as JSON")
+    d.add_argument("old", type=Path, metavar="OLD", help="the older release (folder or archive)")
+    d.add_argument("new", type=Path, metavar="NEW", help="the newer release (folder or archive)")
+    add_report_format(d)
     d.set_defaults(func=run_diff)
 
     e = subparsers.add_parser(
@@ -84,12 +100,17 @@ def run_build(args: argparse.Namespace) -> int:
         license_id=args.license,
         archive=args.archive,
         lerobot=args.lerobot,
+        url=args.url,
+        creators=tuple(args.creator),
     )
     rows = ", ".join(f"{k} {v}" for k, v in result.rows.items())
-    print(f"release {args.version}: {result.out} ({result.episodes} episodes; {rows})")
-    print(f"payload: {result.payload_files} files, {result.payload_bytes} bytes")
+    text = (
+        f"release {args.version}: {result.out} ({result.episodes} episodes; {rows})\n"
+        f"payload: {result.payload_files} files, {result.payload_bytes} bytes"
+    )
     if result.archive:
-        print(f"archive: {result.archive}")
+        text += f"\narchive: {result.archive}"
+    print_summary(args, text, result)
     return 0
 
 
@@ -110,7 +131,7 @@ def run_verify(args: argparse.Namespace) -> int:
     from affordlake.release.verify import verify_release
 
     report = verify_release(args.path, fast=args.fast)
-    if args.json:
+    if args.format == "json":
         print(json.dumps(report.to_json(), indent=1))
     else:
         print(report.text())
@@ -123,5 +144,5 @@ def run_diff(args: argparse.Namespace) -> int:
     from affordlake.release.diff import diff_releases
 
     changes = diff_releases(args.old, args.new)
-    print(json.dumps(changes.to_json(), indent=1) if args.json else changes.text())
+    print(json.dumps(changes.to_json(), indent=1) if args.format == "json" else changes.text())
     return 0

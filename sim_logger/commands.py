@@ -24,8 +24,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="all",
         help="'all' or comma-separated YCB ids (e.g. 025_mug,055_baseball)",
     )
-    p.add_argument("--episodes-per-object", type=int, default=2, metavar="N")
-    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument(
+        "--episodes-per-object", type=int, default=2, metavar="N", help="episodes of each object"
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="batch seed: episode (S, object, index) is the same bytes on every run",
+    )
     p.add_argument(
         "--workers", type=int, default=None, metavar="K", help="worker processes (--executor local)"
     )
@@ -165,8 +173,20 @@ def register_view(subparsers: argparse._SubParsersAction) -> None:
         " the arm's meshes moving as logged, the tool's path, contacts, video, plots and the"
         " labels people gave. Spawns the viewer unless --save or --web.",
     )
-    p.add_argument("episode_id", nargs="?", default=None, metavar="EPISODE_ID")
-    p.add_argument("--lake", required=True, type=Path, metavar="DIR_OR_RELEASE")
+    p.add_argument(
+        "episode_id",
+        nargs="?",
+        default=None,
+        metavar="EPISODE_ID",
+        help="the episode to show (or --where for several)",
+    )
+    p.add_argument(
+        "--lake",
+        required=True,
+        type=Path,
+        metavar="DIR_OR_RELEASE",
+        help="a lake folder, or a release folder or archive",
+    )
     p.add_argument("--where", default=None, metavar="SQL", help="SQL predicate on episodes")
     p.add_argument("--limit", type=int, default=20, metavar="N", help="at most N episodes")
     p.add_argument("--save", type=Path, default=None, metavar="FILE.rrd", help="save, not show")

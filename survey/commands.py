@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Mapping
+from pathlib import Path
 
-from affordlake.cli_args import add_lake
+from affordlake.cli_args import add_lake, add_report_format, add_summary, print_summary
+from affordlake.errors import AffordlakeError
 from affordlake.schemas.interchange import SOURCES
 
 
@@ -14,6 +17,30 @@ def _attention_check(text: str) -> tuple[str, frozenset[str]]:
     if not sep or not episode or not labels:
         raise argparse.ArgumentTypeError("expected EPISODE_ID=LABEL[,LABEL...]")
     return episode, frozenset(x.strip() for x in labels.split(",") if x.strip())
+
+
+ADMIN_TOKEN_ENV = "AFFORDLAKE_SURVEY_ADMIN_TOKEN"
+
+
+def _refuse_secret(_: str) -> str:
+    """``--admin-token VALUE``: refused, since every user of the machine sees argv in ``ps``."""
+    raise AffordlakeError(
+        "--admin-token: a secret given on the command line is visible to every user (ps);"
+        f" set ${ADMIN_TOKEN_ENV} or pass --admin-token-file FILE"
+    )
+
+
+def admin_token(token_file: Path | None, environ: Mapping[str, str]) -> str | None:
+    """The admin bearer token: the file's first line (whitespace stripped), else the variable."""
+    if token_file is None:
+        return environ.get(ADMIN_TOKEN_ENV) or None
+    try:
+        token = token_file.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AffordlakeError(f"--admin-token-file {token_file}: cannot read it ({exc})") from exc
+    if not token:
+        raise AffordlakeError(f"--admin-token-file {token_file}: empty")
+    return token
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,12 +54,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_lake(p)
     p.add_argument("--responses", type=int, default=448, help="number of answers (paper: 448)")
     p.add_argument("--seed", type=int, default=0, help="the crowd's seed (same seed, same answers)")
+    add_summary(p)
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("serve", help="run the web survey (FastAPI + uvicorn)")
     add_lake(p)
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on")
+    p.add_argument("--port", type=int, default=8000, help="port to listen on")
     p.add_argument(
         "--attention-check",
         type=_attention_check,
@@ -43,18 +71,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         " canonical label has all their answers marked as failing quality checks",
     )
     p.add_argument(
+        "--admin-token-file",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="enables GET /api/admin/answers with the bearer token this file holds"
+        f" (without it: ${ADMIN_TOKEN_ENV}; neither: endpoint off)",
+    )
+    p.add_argument(
         "--admin-token",
-        default=os.environ.get("AFFORDLAKE_SURVEY_ADMIN_TOKEN"),
-        help="enables GET /api/admin/answers with this bearer token"
-        " (default: $AFFORDLAKE_SURVEY_ADMIN_TOKEN; none: endpoint off)",
+        type=_refuse_secret,
+        metavar="TOKEN",
+        help=f"refused: a secret on the command line shows in ps; use ${ADMIN_TOKEN_ENV}"
+        " or --admin-token-file",
     )
     p.add_argument("--max-responses", type=int, default=10, help="answers per participant")
-    p.add_argument("--log-level", default="info")
+    p.add_argument(
+        "--log-level",
+        default="info",
+        choices=("critical", "error", "warning", "info", "debug", "trace"),
+        help="uvicorn's log level",
+    )
     p.set_defaults(func=_serve)
 
     p = sub.add_parser("export", help="ingest the web survey's new answers into the lake")
     add_lake(p)
-    p.add_argument("--allow-rejects", action="store_true")
+    p.add_argument(
+        "--allow-rejects",
+        action="store_true",
+        help="ingest the accepted answers even when some are rejected",
+    )
+    add_summary(p)
     p.set_defaults(func=_export)
 
     p = sub.add_parser("hit", help="write an MTurk HIT input CSV and question template")
@@ -67,7 +114,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_lake(p)
     p.add_argument("--source", choices=SOURCES, default=None, help="only responses of this source")
     p.add_argument("--out", default=None, help="write the aggregated labels here as CSV")
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    add_report_format(p)
     p.set_defaults(func=_agreement)
 
 
@@ -76,11 +123,12 @@ def _simulate(args: argparse.Namespace) -> int:
     from affordlake.survey.crowd_stats import format_stats
 
     summary = simulate_crowd(args.lake, responses=args.responses, seed=args.seed)
-    print(format_stats(summary.stats))
-    print(
-        f"ingested {summary.accepted} simulated responses (source=simulated: a stand-in for"
-        f" people) from {summary.participants} simulated participants, batch {summary.batch_id}"
+    text = (
+        f"{format_stats(summary.stats)}\ningested {summary.accepted} simulated responses"
+        " (source=simulated: a stand-in for people) from"
+        f" {summary.participants} simulated participants, batch {summary.batch_id}"
     )
+    print_summary(args, text, summary)
     return 0
 
 
@@ -92,7 +140,7 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(
         args.lake,
         attention=dict(args.attention_check),
-        admin_token=args.admin_token,
+        admin_token=admin_token(args.admin_token_file, os.environ),
         max_responses=args.max_responses,
     )
     print(f"survey at http://{args.host}:{args.port}/?workerId=YOUR_ID  (API docs: /docs)")
@@ -105,9 +153,10 @@ def _export(args: argparse.Namespace) -> int:
 
     result = export_answers(args.lake, allow_rejects=args.allow_rejects)
     if not result.exported and result.path is None:
-        print("no new web answers to export")
+        text = "no new web answers to export"
     else:
-        print(f"exported {result.exported} web answers ({result.path}), batch {result.batch_id}")
+        text = f"exported {result.exported} web answers ({result.path}), batch {result.batch_id}"
+    print_summary(args, text, result)
     return 0
 
 
@@ -124,5 +173,5 @@ def _agreement(args: argparse.Namespace) -> int:
     from affordlake.survey.agreement import agreement_report, format_report
 
     report = agreement_report(args.lake, source=args.source, out=args.out)
-    print(report.to_json() if args.json else format_report(report))
+    print(report.to_json() if args.format == "json" else format_report(report))
     return 0
