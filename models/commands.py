@@ -10,7 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-from affordlake.cli_args import add_format, add_lake
+from affordlake.cli_args import add_format, add_lake, add_summary, print_summary
 
 PREDICT_FORMATS = ("table", "json")
 
@@ -42,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="label permutations per p-value (default 49, p >= 0.02; 999 reaches p = 0.001)",
     )
+    add_summary(p)
     p.set_defaults(func=_train)
 
     p = subparsers.add_parser(
@@ -107,6 +108,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from affordlake.models.card import protocol_blocks
     from affordlake.models.train import N_PERMUTATIONS, TrainParams, train
 
     params = TrainParams(
@@ -115,7 +117,18 @@ def _train(args: argparse.Namespace) -> int:
         n_permutations=N_PERMUTATIONS if args.permutations is None else args.permutations,
     )
     result = train(args.lake, args.out, params)
-    print(result.summary())
+    m = result.metrics
+    data = {
+        "out": result.out,
+        "labels": result.info["labels"],
+        "training_rows": result.info["lake"]["training_rows"],
+        "action_frame": result.info["action_frame"],
+        "macro_auroc": {
+            name: {s: block[s]["macro_auroc"] for s in ("actions", "effects", "combined")}
+            for name, block in protocol_blocks(m)
+        },
+    }
+    print_summary(args, result.summary(), data)
     return 0
 
 

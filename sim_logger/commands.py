@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from affordlake.cli_args import add_lake
+from affordlake.cli_args import add_lake, add_summary, print_summary
 from affordlake.schemas.action_frame import ACTION_FRAMES, DEFAULT_ACTION_FRAME
 from affordlake.sim_logger.choices import EXECUTORS, RENDERERS
 
@@ -85,6 +85,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         " at the table; default) or centroid (the object's centroid, before schema 3)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_summary(p)
     p.set_defaults(func=run)
     register_view(subparsers)
 
@@ -148,19 +149,26 @@ def run(args: argparse.Namespace) -> int:
         executor=executor,
     )
     lake = Lake(args.lake)
-    print(
+    lines = [
         f"{len(result.finished)} episodes simulated, {len(result.skipped)} already done, "
         f"{len(result.failed)} failed"
-    )
-    for eid, reason in result.failed:
-        print(f"  failed {eid}: {reason}")
-    print(f"episodes: {lake.episodes_dir}")
+    ]
+    lines += [f"  failed {eid}: {reason}" for eid, reason in result.failed]
+    lines.append(f"episodes: {lake.episodes_dir}")
     if args.video:
-        print(f"videos:   {lake.videos_dir}")
+        lines.append(f"videos:   {lake.videos_dir}")
     done = result.finished or result.skipped
     if done:
         oid = done[0].rsplit("-s", 1)[0]
-        print(f"open one in Rerun: rerun {lake.episode_mcap(oid, done[0])}")
+        lines.append(f"open one in Rerun: rerun {lake.episode_mcap(oid, done[0])}")
+    summary = {
+        "finished": result.finished,
+        "skipped": result.skipped,
+        "failed": [{"episode_id": e, "reason": r} for e, r in result.failed],
+        "action_frame": args.action_frame,
+        "lake": str(lake.root),
+    }
+    print_summary(args, "\n".join(lines), summary)
     return 1 if result.failed else 0
 
 

@@ -19,6 +19,10 @@ OBJECT = "025_mug"
 F32 = float(np.finfo(np.float32).eps)
 
 
+# A line well above the mug: the arm moves freely, so it tracks its commands.
+FREE_LINE = [-0.15, 0.0, 0.18, 0.15, 0.0, 0.18]
+
+
 @pytest.fixture(scope="module")
 def commanded(sim_episode, tmp_path_factory, request):
     """One physics-only episode, every target sent to the controller, and its MCAP."""
@@ -32,7 +36,7 @@ def commanded(sim_episode, tmp_path_factory, request):
     patch = pytest.MonkeyPatch()
     patch.setattr(robot_mod.Robot, "command", recording)
     try:
-        rec = sim_episode(OBJECT, index=2)
+        rec = sim_episode(OBJECT, index=2, action=FREE_LINE)
     finally:
         patch.undo()
     path = tmp_path_factory.mktemp("joints") / "episode.mcap"
@@ -155,7 +159,7 @@ def test_metadata_names_the_urdf_and_each_mesh_by_sha256(commanded):
 
 def test_same_seed_same_bytes(commanded, sim_episode, tmp_path):
     rec, _, path = commanded
-    again = sim_episode(OBJECT, index=2)
+    again = sim_episode(OBJECT, index=2, action=FREE_LINE)
     other = tmp_path / "again.mcap"
     write_episode_mcap(other, again, [], episode_metadata(again, {"object_id": OBJECT}, "", {}))
     assert Path(other).read_bytes() == Path(path).read_bytes()

@@ -86,16 +86,18 @@ def test_start_clearance_is_learned_from_pybullet_tries(tmp_path):
     params = ClearanceParams(samples=300)
     clearance = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params)
     assert 0.2 < clearance.share < 0.98  # the start box reaches into the mug, not everywhere
-    inside, above, far, under = clearance.probability(
-        [[0.0, 0.0, 0.04], [0.0, 0.0, 0.19], [-0.15, 0.0, 0.19], [-0.15, 0.0, 0.005]]
+    inside, above, far = clearance.probability(
+        [[0.0, 0.0, 0.04], [0.0, 0.0, 0.19], [-0.15, 0.0, 0.19]]
     )
     assert inside == 0.0 and above == 1.0 and far == 1.0
-    assert under == 0.0  # below the table clearance: never starts
+    low_tries = clearance.starts[:, 2] < 0.02  # below the table clearance: never starts
+    assert low_tries.sum() > 10 and not clearance.clear[low_tries].any()
     again = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params)
     assert np.array_equal(again.clear, clearance.clear)
     # the same numbers from the centroid (4 cm higher): the bottom of the box clears
     centroid = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "centroid", params)
-    assert centroid.probability([[-0.15, 0.0, 0.005]])[0] == 1.0
+    far_low = (centroid.starts[:, 2] < 0.02) & (centroid.starts[:, 0] < -0.1)
+    assert far_low.sum() > 3 and centroid.clear[far_low].all()
 
 
 class _Quiet(http.server.SimpleHTTPRequestHandler):

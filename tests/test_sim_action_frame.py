@@ -132,8 +132,9 @@ def test_resuming_a_lake_with_the_other_frame_is_refused(tmp_path, capsys):
 
     args = ["simulate", "--lake", str(tmp_path), "--objects", "055_baseball",
             "--episodes-per-object", "1", "--no-video", "--no-progress"]  # fmt: skip
-    assert main([*args, "--action-frame", "centroid"]) == 0
-    capsys.readouterr()
+    assert main([*args, "--action-frame", "centroid", "--format", "json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["finished"] == ["055_baseball-s0-0000"] and summary["action_frame"] == "centroid"
     assert main([*args, "--episodes-per-object", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "simulated with --action-frame centroid" in err[0]
