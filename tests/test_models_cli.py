@@ -197,6 +197,7 @@ def test_every_metrics_block_names_its_protocol(trained):
         )
 
 
+@pytest.mark.slow
 def test_a_lake_of_two_action_frames_is_refused_in_one_line(tmp_path, capsys):
     lake = rule_lake(tmp_path / "mixed", episodes=40, frames=("support", "centroid")).root
     err = _error(capsys, ["train", "--lake", str(lake), "--out", str(tmp_path / "m"),
@@ -205,6 +206,7 @@ def test_a_lake_of_two_action_frames_is_refused_in_one_line(tmp_path, capsys):
     assert not (tmp_path / "m").exists()
 
 
+@pytest.mark.slow
 def test_a_support_frame_lake_trains_and_records_its_frame(tmp_path, capsys):
     lake = rule_lake(tmp_path / "support", episodes=40, frames=("support",)).root
     out = tmp_path / "m"

@@ -11,6 +11,9 @@ import pytest
 
 from affordlake.sim_logger.episode import MIN_TOOL_HEIGHT_M, EpisodeFailure, SimParams
 
+# Each test simulates episodes (a few seconds each on 2 cores): `make test` runs them.
+pytestmark = pytest.mark.slow
+
 PHYSICS = SimParams(video=False)
 CENTROID = replace(PHYSICS, action_frame="centroid")
 # Actions and effects of episodes simulated by main before the support frame
