@@ -35,14 +35,13 @@ from affordlake.models.estimators import (
 from affordlake.models.features import FEATURE_SETS, UNITS, TrainingData, load_training
 from affordlake.models.validation import (
     BOOTSTRAP_RESAMPLES,
+    EpisodeBootstrap,
     canonical_accuracy,
-    episode_resample_weights,
     interval95,
     label_cv,
     macro_roc,
     make_splits,
     permutation_p,
-    weighted_auroc,
 )
 
 MODEL_FORMAT = 2  # 2: standardised inputs (a Pipeline), action_frame, protocol
@@ -157,6 +156,7 @@ def _valid_label_metrics(
     labels: list[str],
     params: TrainParams,
     protocol: Protocol,
+    bootstrap: EpisodeBootstrap,
     permute: bool = False,
 ) -> tuple[dict, dict]:
     """One protocol's block: per feature set macro AUROC (95% CI), ROC and per-label results.
@@ -172,13 +172,12 @@ def _valid_label_metrics(
     done = Parallel(n_jobs=params.n_jobs)(
         delayed(_one_label)(data, name, label, params, protocol, permute) for name, label in tasks
     )
-    weights = episode_resample_weights(data.episode_ids, params.bootstrap, params.seed)
     block: dict = {"protocol": protocol.to_json(params.svm, params.n_splits)}
     thresholds, resampled = {}, {}
     for name in FEATURE_SETS:
         results = {lb: r for n, lb, r, _ in done if n == name}
         resampled[name] = np.nanmean(
-            [weighted_auroc(data.y(lb), r.scores, weights) for lb, r in results.items()], axis=0
+            [bootstrap.auroc(data.y(lb), r.scores) for lb, r in results.items()], axis=0
         )
         block[name] = {
             **macro_roc(results, DIGITS),
@@ -230,8 +229,11 @@ def evaluate(data: TrainingData, labels: list[str], canonical: list[str], params
     episode (permutation p-values here); ``paper_protocol``: Sec. V-C exactly
     (ungrouped folds); ``variants``: raw units, and gamma tuned by inner CV.
     """
-    valid, thresholds = _valid_label_metrics(data, labels, params, PRIMARY_PROTOCOL, True)
-    paper_valid, _ = _valid_label_metrics(data, labels, params, PAPER_PROTOCOL)
+    bootstrap = EpisodeBootstrap.draw(data.episode_ids, params.bootstrap, params.seed)
+    valid, thresholds = _valid_label_metrics(
+        data, labels, params, PRIMARY_PROTOCOL, bootstrap, permute=True
+    )
+    paper_valid, _ = _valid_label_metrics(data, labels, params, PAPER_PROTOCOL, bootstrap)
     metrics = {
         "valid_labels": valid,
         "canonical": _canonical_metrics(data, canonical, params, PRIMARY_PROTOCOL),
@@ -243,7 +245,8 @@ def evaluate(data: TrainingData, labels: list[str], canonical: list[str], params
     if params.variants:
         metrics["variants"] = {}
         for name, protocol in VARIANTS.items():
-            entry = {"valid_labels": _valid_label_metrics(data, labels, params, protocol)[0]}
+            valid_block, _ = _valid_label_metrics(data, labels, params, protocol, bootstrap)
+            entry = {"valid_labels": valid_block}
             if protocol.gamma != "tuned":  # Table III's models have no gamma search
                 entry["canonical"] = _canonical_metrics(data, canonical, params, protocol)
             metrics["variants"][name] = entry
@@ -304,16 +307,14 @@ class TrainResult:
 
     def summary(self) -> str:
         """What `train` prints: macro AUROC with its interval, per protocol, beside the paper."""
-        m = self.metrics
+        from affordlake.models.card import protocol_blocks
+
         lines = [
             f"trained {len(self.info['labels'])} labels on {self.info['lake']['training_rows']}"
             f" responses ({self.info['action_frame']} action frame) -> {self.out}",
             "macro AUROC [95% CI, episodes bootstrapped]; paper: effects 0.87, actions 0.65",
         ]
-        blocks = [("primary (standardised, grouped folds)", m["valid_labels"])]
-        blocks.append(("paper's protocol (ungrouped folds)", m["paper_protocol"]["valid_labels"]))
-        blocks += [(name, v["valid_labels"]) for name, v in m.get("variants", {}).items()]
-        for title, block in blocks:
+        for title, block in protocol_blocks(self.metrics):
             lines.append(f"  {title}:")
             for name in FEATURE_SETS:
                 lo, hi = block[name]["macro_auroc_ci95"]

@@ -132,20 +132,50 @@ def canonical_accuracy(estimator, X: np.ndarray, y: np.ndarray, splits: Splits) 
 BOOTSTRAP_RESAMPLES = 1000
 
 
-def episode_resample_weights(groups: np.ndarray, n_resamples: int, seed: int) -> np.ndarray:
-    """(n_resamples, n) row weights: each row counts as often as its episode was redrawn.
+@dataclass(frozen=True)
+class EpisodeBootstrap:
+    """Resamples of episodes, drawn once per training run and shared by every AUROC in it.
 
     The bootstrap's unit is the episode, not the answer: an episode's answers
     share one feature vector and one set of out-of-fold scores, so
     resampling answers would treat them as independent and narrow the
-    interval.
+    interval. Sharing one draw across feature sets makes differences between
+    them paired.
     """
-    _, inverse = np.unique(np.asarray(groups).astype(str), return_inverse=True)
-    n_episodes = int(inverse.max()) + 1 if len(inverse) else 0
-    rng = np.random.default_rng([seed, 0xB0075])
-    draws = rng.integers(0, n_episodes, size=(n_resamples, n_episodes))
-    counts = np.stack([np.bincount(d, minlength=n_episodes) for d in draws]).astype(float)
-    return counts[:, inverse]
+
+    inverse: np.ndarray  # (n,) row -> episode
+    counts: np.ndarray  # (n_resamples, n_episodes) how often each episode was drawn
+
+    # resamples weighed at once: bounds the (chunk, n) temporaries (20,000 rows: 16 MB)
+    CHUNK = 100
+
+    @classmethod
+    def draw(cls, groups: np.ndarray, n_resamples: int, seed: int) -> EpisodeBootstrap:
+        _, inverse = np.unique(np.asarray(groups).astype(str), return_inverse=True)
+        n_episodes = int(inverse.max()) + 1 if len(inverse) else 0
+        rng = np.random.default_rng([seed, 0xB0075])
+        draws = rng.integers(0, n_episodes, size=(n_resamples, n_episodes))
+        counts = np.stack([np.bincount(d, minlength=n_episodes) for d in draws]).astype(float)
+        return cls(inverse=inverse, counts=counts)
+
+    def row_weights(self, resamples: slice = slice(None)) -> np.ndarray:
+        """(resamples, n): each row counts as often as its episode was drawn."""
+        return self.counts[resamples][:, self.inverse]
+
+    def auroc(self, y: np.ndarray, scores: np.ndarray) -> np.ndarray:
+        """(n_resamples,) AUROC of ``scores`` under each resample."""
+        n = len(self.counts)
+        return np.concatenate(
+            [
+                weighted_auroc(y, scores, self.row_weights(slice(i, i + self.CHUNK)))
+                for i in range(0, n, self.CHUNK)
+            ]
+        )
+
+
+def episode_resample_weights(groups: np.ndarray, n_resamples: int, seed: int) -> np.ndarray:
+    """(n_resamples, n) row weights of :class:`EpisodeBootstrap`, all at once."""
+    return EpisodeBootstrap.draw(groups, n_resamples, seed).row_weights()
 
 
 def weighted_auroc(y: np.ndarray, scores: np.ndarray, weights: np.ndarray) -> np.ndarray:
