@@ -118,15 +118,19 @@ def _check_frame(meta: dict[str, str]) -> None:
     reads it there), so what the key says must agree with it.
     """
     from affordlake.errors import AffordlakeError
-    from affordlake.schemas.action_frame import LEGACY_ACTION_FRAME, action_frame_of
+    from affordlake.schemas.action_frame import (
+        LEGACY_ACTION_FRAME,
+        action_frame_of,
+        check_action_frame,
+    )
 
     sim = _json(meta, "sim")
     if not isinstance(sim, dict):
         raise ScanError("metadata 'sim': expected a JSON object")
+    declared = meta.get("action_frame", LEGACY_ACTION_FRAME)
     try:
         in_sim = action_frame_of(sim, "metadata 'sim'.action_frame")
-        declared = meta.get("action_frame", LEGACY_ACTION_FRAME)
-        action_frame_of({"action_frame": declared}, "metadata 'action_frame'")
+        check_action_frame(declared, "metadata 'action_frame'")
     except AffordlakeError as exc:
         raise ScanError(str(exc)) from None
     if declared != in_sim:

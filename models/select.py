@@ -31,20 +31,20 @@ def _episodes(lake: Lake, frame: str):
     Another frame's actions are other positions, so neither the forward model
     nor the search box may use them.
     """
-    from affordlake.tables import read_table
+    from affordlake.queries.runner import run_sql
 
-    table = read_table(
-        lake, "episodes", ["object_id", "sim_params", *ACTION_FEATURES, *EFFECT_FEATURES]
+    columns = ", ".join(["object_id", "sim_params", *ACTION_FEATURES, *EFFECT_FEATURES])
+    table = run_sql(
+        lake,
+        f"SELECT {columns} FROM episodes WHERE action_frame(sim_params) = $frame",
+        {"frame": frame},
     )
-    cols = {c: table.column(c).to_pylist() for c in table.column_names}
-    frames = {s: action_frame_of(s) for s in set(cols["sim_params"])}
-    keep = [i for i, s in enumerate(cols["sim_params"]) if frames[s] == frame]
-    if not keep:
+    if table.num_rows == 0:
         raise AffordlakeError(
             f"{lake.root}: no episodes in the {frame} action frame the model was trained in"
             " (run `affordlake ingest episodes`, or use the lake the model came from)"
         )
-    cols = {c: [v[i] for i in keep] for c, v in cols.items()}
+    cols = {c: table.column(c).to_pylist() for c in table.column_names}
     objects = np.array(cols["object_id"], dtype=object)
     actions = np.column_stack([np.asarray(cols[c], float) for c in ACTION_FEATURES])
     effects = np.column_stack([np.asarray(cols[c], float) for c in EFFECT_FEATURES])
@@ -58,13 +58,11 @@ def action_box(sim_params: str) -> tuple[np.ndarray, np.ndarray]:
     episodes' re-draws cut them (``sim_logger.episode``).
     """
     from affordlake.sim_logger.actions import ActionSpace, low_box
-    from affordlake.sim_logger.episode import MIN_TOOL_HEIGHT_M
 
     params = json.loads(sim_params)
     space = ActionSpace(**{k: tuple(v) for k, v in params["action_space"].items()})
-    floor = -np.inf
-    if action_frame_of(params) == SUPPORT:
-        floor = float(params.get("min_tool_height_m", MIN_TOOL_HEIGHT_M))
+    # support-frame episodes record the clearance (both came with episode schema 3)
+    floor = float(params["min_tool_height_m"]) if action_frame_of(params) == SUPPORT else -np.inf
     return low_box(space, floor)
 
 

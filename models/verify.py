@@ -118,7 +118,7 @@ class Simulator:
         import pybullet as p
 
         from affordlake.sim_logger.actions import frame_origin
-        from affordlake.sim_logger.episode import arm_is_clear, reach_error
+        from affordlake.sim_logger.episode import arm_is_clear, below_table_clearance, reach_error
         from affordlake.sim_logger.poses import quat_mul
         from affordlake.sim_logger.robot import PARK_POSE
         from affordlake.sim_logger.scene import build
@@ -143,7 +143,7 @@ class Simulator:
             physicsClientId=self.client,
         )
         target = frame_origin(self.params.action_frame, centroid) + start
-        if target[2] < self.params.min_tool_height_m:
+        if below_table_clearance(target, self.params):
             return False
         scene.robot.reset(PARK_POSE)
         if reach_error(scene.robot, target) > self.params.ik_tolerance_m:
@@ -209,16 +209,15 @@ def _object_episodes(root: str, object_id: str, frame: str) -> tuple[np.ndarray,
     """(effects, cues) of the lake's episodes of one object in one frame, read once per process."""
     from affordlake.models.features import EFFECT_FEATURES
     from affordlake.queries.runner import run_sql
-    from affordlake.schemas.action_frame import action_frame_of
     from affordlake.survey.perception import episode_cues
 
-    columns = ", ".join(["mcap_path", "sim_params", *EFFECT_FEATURES])
+    columns = ", ".join(["mcap_path", *EFFECT_FEATURES])
     rows = run_sql(
         Lake(Path(root)),
-        f"SELECT {columns} FROM episodes WHERE object_id = $object ORDER BY episode_id",
-        {"object": object_id},
+        f"SELECT {columns} FROM episodes WHERE object_id = $object"
+        " AND action_frame(sim_params) = $frame ORDER BY episode_id",
+        {"object": object_id, "frame": frame},
     ).to_pylist()
-    rows = [r for r in rows if action_frame_of(r["sim_params"]) == frame]
     effects = np.array([[r[c] for c in EFFECT_FEATURES] for r in rows], float).reshape(-1, 7)
     paths = [Path(root) / r["mcap_path"] for r in rows]
     return effects, [episode_cues(p) for p in paths if p.is_file()]

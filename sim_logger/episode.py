@@ -251,7 +251,7 @@ def _clear_action(client, scene, origin, rng, params: SimParams, action):
         if not given:
             action = draw_action(rng, params.action_space)
         start, end = origin + action[:3], origin + action[3:]
-        if min(start[2], end[2]) < params.min_tool_height_m:
+        if below_table_clearance(start, params) or below_table_clearance(end, params):
             if given:
                 raise EpisodeFailure(
                     f"the given action goes below the table clearance (tool point z"
@@ -269,6 +269,11 @@ def _clear_action(client, scene, origin, rng, params: SimParams, action):
         if arm_is_clear(scene, params):
             return action, draws
     raise EpisodeFailure(f"no action clear of the table and the object in {params.max_draws} draws")
+
+
+def below_table_clearance(point: np.ndarray, params: SimParams) -> bool:
+    """Would the tool point here (world) bring the fingertips too near the table?"""
+    return bool(point[2] < params.min_tool_height_m)
 
 
 def arm_is_clear(scene, params: SimParams) -> bool:
