@@ -110,8 +110,7 @@ def test_predict_gives_calibrated_probabilities_and_l_best(trained, capsys):
         action, effect, _ = episode_features(lake, episode_id)
         got = predict_labels(out, action, effect, "effects")
         assert got["best"] == ("push" if effect[0] > 0 else "nothing"), (episode_id, got)
-    still = got
-    assert set(still) >= {"probabilities", "best"}
+    assert set(got) >= {"probabilities", "best"}
     assert main(["predict", "--model", str(out), "--episode", "ep0000", "--lake", str(lake)]) == 0
     text = capsys.readouterr().out
     assert "<- l_best" in text and "push" in text and "nothing" in text
