@@ -78,6 +78,7 @@ def test_train_writes_the_model_folder_in_the_documented_shape(trained):
     assert "simulated crowd" in card and "Table III" in card
 
 
+@pytest.mark.slow  # two more trainings (~50 s on 2 cores): `make test` runs it
 def test_same_lake_and_seed_give_the_same_metrics_bytes(trained, tmp_path):
     lake, out = trained
     again, other = tmp_path / "again", tmp_path / "other"
