@@ -6,12 +6,11 @@ and the reason; the web survey refuses the answer with a 422 naming the same rul
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 
 import pytest
 from fastapi.testclient import TestClient
+from responses_helpers import good, write_csv
 from survey_helpers import answer, video_lake
 from test_ingest_mturk import assignment
 from test_ingest_mturk import write as write_mturk
@@ -20,7 +19,6 @@ from affordlake import tables
 from affordlake.ingest.responses import ingest_responses
 from affordlake.ingest.validate import CANONICAL_OUTSIDE_VALID
 from affordlake.queries.toy_lake import make_lake
-from affordlake.schemas.interchange import FIELDS
 from affordlake.schemas.vocabulary import DEFAULT_LABELS
 from affordlake.survey.app import create_app
 
@@ -28,23 +26,7 @@ EPISODES = ["e0", "e1", "e2", "e3"]
 
 
 def row(i: int, valid: str, canonical: str, **over: str) -> dict:
-    base = {
-        "response_id": f"r{i}",
-        "episode_id": EPISODES[i],
-        "participant_id": f"worker-{i}",
-        "source": "web",
-        "valid_labels": valid,
-        "canonical_label": canonical,
-        "freeform": "pushed",
-        "robot_familiarity": "never",
-        "sex": "female",
-        "english_first": "true",
-        "submitted_at": "2025-10-09T07:30:20Z",
-        "work_time_s": "31.5",
-        "passed_quality_checks": "true",
-        "quality_reason": "",
-    }
-    return base | over
+    return good(EPISODES, i, valid_labels=valid, canonical_label=canonical, **over)
 
 
 # e0 keeps its rule, e1 breaks it, e2 says nothing with no tick (an answer), e3 breaks it
@@ -61,15 +43,6 @@ EXPECTED = {
     "e2": (True, None),
     "e3": (False, f"too fast; {CANONICAL_OUTSIDE_VALID}"),
 }
-
-
-def write_csv(path, rows):
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    path.write_text(buf.getvalue())
-    return path
 
 
 def write_jsonl(path, rows):

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import shutil
 from pathlib import Path
 
 import pytest
+from responses_helpers import HEADER, good, write_csv
 
 from affordlake import tables
 from affordlake.cli import main
@@ -17,23 +16,6 @@ from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.responses import ingest_responses
 from affordlake.lake import Lake
 from affordlake.queries.connection import connect
-
-HEADER = [
-    "response_id",
-    "episode_id",
-    "participant_id",
-    "source",
-    "valid_labels",
-    "canonical_label",
-    "freeform",
-    "robot_familiarity",
-    "sex",
-    "english_first",
-    "submitted_at",
-    "work_time_s",
-    "passed_quality_checks",
-    "quality_reason",
-]
 
 
 @pytest.fixture(scope="module")
@@ -57,35 +39,6 @@ def lake(template, tmp_path) -> Lake:
 @pytest.fixture
 def eps(template) -> list[str]:
     return template[1]
-
-
-def good(eps: list[str], i: int = 0, **over: str) -> dict:
-    row = {
-        "response_id": f"r{i}",
-        "episode_id": eps[i % len(eps)],
-        "participant_id": f"worker-{i}",
-        "source": "web",
-        "valid_labels": "touch;push",
-        "canonical_label": "push",
-        "freeform": "pushed",
-        "robot_familiarity": "never",
-        "sex": "female",
-        "english_first": "true",
-        "submitted_at": "2025-10-09T07:30:20Z",
-        "work_time_s": "31.5",
-        "passed_quality_checks": "true",
-        "quality_reason": "",
-    }
-    return row | over
-
-
-def write_csv(path: Path, rows: list[dict], header: list[str] = HEADER) -> Path:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n", extrasaction="ignore")
-    w.writeheader()
-    w.writerows(rows)
-    path.write_text(buf.getvalue())
-    return path
 
 
 def counts(lake: Lake) -> dict[str, int]:
