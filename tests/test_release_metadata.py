@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from release_helpers import tiny_release_lake
 
 from affordlake.cli import main
@@ -26,23 +27,17 @@ HUB_SIZE_CATEGORIES = [
 ]
 
 
-def test_size_categories_are_the_hub_s_values():
-    sizes = [0, 999, 1_000, 99_999, 100_000, 1_000_000, 5 * 10**7, 10**9, 10**11, 10**12, 10**15]
-    got = [size_category(n) for n in sizes]
-    assert got == [
-        "n<1K",
-        "n<1K",
-        "1K<n<10K",
-        "10K<n<100K",
-        "100K<n<1M",
-        "1M<n<10M",
-        "10M<n<100M",
-        "1B<n<10B",
-        "100B<n<1T",
-        "n>1T",
-        "n>1T",
-    ]
-    assert set(got) <= set(HUB_SIZE_CATEGORIES)
+# (n, its category): either side of each bound 10**(3 + i), and both ends.
+SIZE_CASES = [(0, "n<1K"), (10**15, "n>1T")] + [
+    (n, HUB_SIZE_CATEGORIES[i + (n == bound)])
+    for i, bound in enumerate(10 ** (3 + k) for k in range(len(HUB_SIZE_CATEGORIES) - 1))
+    for n in (bound - 1, bound)
+]
+
+
+@pytest.mark.parametrize(("n", "category"), SIZE_CASES)
+def test_size_categories_are_the_hub_s_values(n, category):
+    assert size_category(n) == category
 
 
 def _build(lake, out, *extra: str) -> int:
