@@ -27,9 +27,9 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
-def fsync_dir(folder: Path) -> None:
-    """Flush a folder's entries (the names a rename changed) to disk."""
-    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+def fsync(path: Path | str) -> None:
+    """Flush a file's bytes, or a folder's entries (the names a rename changed), to disk."""
+    fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
@@ -42,9 +42,8 @@ def fsync_tree(root: Path) -> None:
         for name in names:
             path = os.path.join(folder, name)
             if not os.path.islink(path):
-                with open(path, "rb") as f:
-                    os.fsync(f.fileno())
-        fsync_dir(Path(folder))
+                fsync(path)
+        fsync(folder)
 
 
 def replace(source: Path, target: Path) -> None:
@@ -55,9 +54,9 @@ def replace(source: Path, target: Path) -> None:
     """
     source, target = Path(source), Path(target)
     os.replace(source, target)
-    fsync_dir(target.parent)
+    fsync(target.parent)
     if source.parent.resolve() != target.parent.resolve():
-        fsync_dir(source.parent)
+        fsync(source.parent)
 
 
 @contextlib.contextmanager
@@ -74,8 +73,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
+        fsync(tmp)
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give what open() would
         replace(tmp, target)
     except BaseException:
