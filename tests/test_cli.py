@@ -11,10 +11,6 @@ from release_helpers import tiny_release_lake
 from affordlake.cli import build_parser, main
 from affordlake.cli_args import walk_parsers
 
-# Options of files the issue-17/19 branches own (sim_logger/commands.py, affordlake/demo.py):
-# issue 17/19 branch adds these.
-KNOWN_WITHOUT_HELP: set[tuple[str, str]] = set()
-
 
 def test_every_option_of_every_subcommand_has_help():
     missing = set()
@@ -27,7 +23,7 @@ def test_every_option_of_every_subcommand_has_help():
             name = action.option_strings[-1] if action.option_strings else action.dest
             missing.add((" ".join(path), name))
     assert commands >= 30  # every group and subcommand was walked
-    assert missing - KNOWN_WITHOUT_HELP == set()
+    assert missing == set()
 
 
 def test_help_shows_defaults_and_one_format_convention(capsys):
