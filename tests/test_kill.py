@@ -33,20 +33,24 @@ def _command(*argv: str) -> list[str]:
     return [sys.executable, "-m", "affordlake.cli", *argv]
 
 
-def _killed_when(argv: list[str], ready: Callable[[], bool], delay: float = 0.0) -> bool:
+def _killed_when(
+    argv: list[str], ready: Callable[[], bool], mid_work: Callable[[], bool], delay: float = 0.0
+) -> bool:
     """Run ``argv``; SIGKILL it ``delay`` s after ``ready()`` first holds (or when it ends).
 
-    True when the kill found it still running: it died mid-work.
+    True when the kill landed mid-work: the process still ran and ``mid_work()``
+    held just before the kill (a process that is only exiting, its work done,
+    does not count).
     """
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     while proc.poll() is None and not ready() and time.monotonic() < deadline:
         time.sleep(0.002)
     time.sleep(delay)
-    running = proc.poll() is None
+    landed = proc.poll() is None and mid_work()
     proc.kill()
     proc.wait()
-    return running
+    return landed
 
 
 def _lock_taken(lake: Lake) -> Callable[[], bool]:
@@ -93,7 +97,8 @@ def test_lake_compact_killed_anywhere_loses_nothing_and_a_rerun_finishes(tmp_pat
         shutil.copytree(template.root, root)
         lake = Lake(root)
         argv = _command("lake", "compact", "--lake", str(root), "--keep-snapshots", "1")
-        landed += _killed_when(argv, _lock_taken(lake), delay)
+        # mid-work: compact still holds the lock (it does from start to end of its work)
+        landed += _killed_when(argv, _lock_taken(lake), _lock_taken(lake), delay)
         assert _lake_view(lake) == before, f"killed {delay} s into compact"
         assert main(["lake", "compact", "--lake", str(root), "--keep-snapshots", "1"]) == 0
         assert _lake_view(lake) == before
@@ -138,10 +143,17 @@ def test_release_build_killed_anywhere_leaves_nothing_or_a_release_and_a_rerun_f
     for i, fraction in enumerate((0.0, 0.2, 0.45, 0.7, 0.9, 1.0)):
         out = tmp_path / f"kill{i}" / "affordlake-1.0.0"
         out.parent.mkdir()
-        landed += _killed_when(_command(*build(out)), _scratch_holds(out, int(total * fraction)))
+        killed = _killed_when(
+            _command(*build(out)),
+            _scratch_holds(out, int(total * fraction)),
+            mid_work=lambda out=out: not out.exists(),  # not yet renamed onto --out
+        )
+        landed += killed
         if out.exists():  # the rename happened: a whole release
             assert _verifies(out), f"killed at {fraction:.0%} of the files: {out} does not verify"
             continue
+        # no release: the kill stopped the build, which did not fail by itself
+        assert killed, f"the build at {fraction:.0%} left no release and was not killed"
         absent += 1
         assert main(build(out)) == 0  # the rerun finishes it
         assert _verifies(out)
