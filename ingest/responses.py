@@ -140,12 +140,7 @@ def ingest_responses(
             report.participants_added = 0
         if new_labels:
             replace["labels"] = labels
-        report.snapshot_id = tables.commit(
-            lake,
-            append={k: tables.conform(k, v) for k, v in append.items()},
-            replace={k: tables.conform(k, v) for k, v in replace.items()},
-            read_at=read_at,
-        )
+        report.snapshot_id = tables.commit(lake, append=append, replace=replace, read_at=read_at)
         report.committed = take
     return report
 
