@@ -10,10 +10,10 @@ import json
 
 import pytest
 from fastapi.testclient import TestClient
+from mturk_format import assignment
+from mturk_format import write as write_mturk
 from responses_helpers import good, write_csv
 from survey_helpers import answer, video_lake
-from test_ingest_mturk import assignment
-from test_ingest_mturk import write as write_mturk
 
 from affordlake import tables
 from affordlake.ingest.responses import ingest_responses
