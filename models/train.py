@@ -406,7 +406,15 @@ def _write_json(path: Path, obj: dict) -> None:
 
 
 def _replace_dir(staging: Path, out: Path) -> None:
-    """Put the finished folder in place: a reader sees the old model or the new one."""
+    """Put the finished folder in place: a reader sees the old model or the new one.
+
+    The staged files are flushed and each rename goes through ``atomic.replace``,
+    as every other rename in affordlake, so a power cut cannot leave a renamed
+    folder of empty files.
+    """
+    from affordlake.atomic import fsync_tree, replace
+
+    fsync_tree(staging)
     old = None
     if out.exists():
         if not (out / "model.json").is_file() and any(out.iterdir()):
@@ -415,7 +423,7 @@ def _replace_dir(staging: Path, out: Path) -> None:
             )
         old = out.with_name(f".{out.name}.old")
         shutil.rmtree(old, ignore_errors=True)
-        out.rename(old)
-    staging.rename(out)
+        replace(out, old)
+    replace(staging, out)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
