@@ -25,8 +25,10 @@ def joint_states_message(names, positions, velocities, t_ns: int):
     """One ``foxglove.JointStates``; ``velocities`` None for a command (targets only)."""
     from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 
+    from affordlake.sim_logger.mcap_writer import _stamp
+
     msg = JointStates()
-    msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+    _stamp(msg.timestamp, t_ns)
     if velocities is None:
         for name, q in zip(names, positions, strict=True):
             msg.joints.add(name=name, position=q)
