@@ -288,9 +288,8 @@ def build_release(
 def _copy_robot(root: Path, digests: dict) -> None:
     """The arm's URDF with its meshes, materials and license, so episodes replay without
     pybullet_data (the episodes' ``robot`` metadata names these files by sha256)."""
-    from affordlake.sim_logger.joint_states import robot_files
+    from affordlake.sim_logger.joint_states import robot_files, urdf_path
     from affordlake.sim_logger.robot import URDF
-    from affordlake.sim_logger.urdf_meshes import urdf_path
 
     urdf = urdf_path(URDF)
     for rel in robot_files(urdf):

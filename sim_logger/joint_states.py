@@ -49,6 +49,15 @@ def decode_joint_states(decoded, names: tuple[str, ...]) -> tuple[list[float], l
     return pos, vel
 
 
+def urdf_path(urdf: str, package: str = "pybullet_data") -> Path:
+    """The URDF file an episode's ``robot`` metadata names (only pybullet_data's are known)."""
+    if package != "pybullet_data":
+        raise ValueError(f"unknown URDF package {package!r}")
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath()) / urdf
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 

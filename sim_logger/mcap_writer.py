@@ -106,9 +106,9 @@ def robot_metadata() -> dict:
         TOPIC_JOINT_COMMANDS,
         TOPIC_JOINT_STATES,
         urdf_fingerprint,
+        urdf_path,
     )
     from affordlake.sim_logger.robot import BASE_LINK, JOINT_NAMES, LINK_NAMES, URDF
-    from affordlake.sim_logger.urdf_meshes import urdf_path
 
     return {
         "urdf": URDF,

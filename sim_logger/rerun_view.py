@@ -261,11 +261,11 @@ def log_episode(rec, mcap: Path, row: dict, responses, labels, prediction, ycb_d
     """Everything of one episode into the recording stream ``rec``."""
     import rerun as rr
 
+    from affordlake.sim_logger.joint_states import urdf_path
     from affordlake.sim_logger.mcap_writer import robot_metadata
     from affordlake.sim_logger.reader import read_episode
     from affordlake.sim_logger.robot import BASE_POSITION
     from affordlake.sim_logger.urdf_arm import log_arm
-    from affordlake.sim_logger.urdf_meshes import urdf_path
 
     try:
         log = read_episode(mcap, video=True)

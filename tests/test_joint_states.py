@@ -47,7 +47,7 @@ def commanded(sim_episode, tmp_path_factory, request):
 def test_joint_names_are_the_urdfs_in_pybullets_index_order(sim_episode):
     import pybullet as p
 
-    from affordlake.sim_logger.urdf_meshes import urdf_path
+    from affordlake.sim_logger.joint_states import urdf_path
 
     client = p.connect(p.DIRECT)
     try:
@@ -63,7 +63,7 @@ def test_positions_read_back_equal_pybullets_within_float32(commanded):
     """The logged positions, set on a fresh Panda, put every link where the log says it was."""
     import pybullet as p
 
-    from affordlake.sim_logger.urdf_meshes import urdf_path
+    from affordlake.sim_logger.joint_states import urdf_path
 
     rec, _, path = commanded
     log = read_episode(path)
@@ -140,7 +140,7 @@ def test_joint_states_decode_from_the_files_own_schema(commanded):
 
 
 def test_metadata_names_the_urdf_and_each_mesh_by_sha256(commanded):
-    from affordlake.sim_logger.urdf_meshes import urdf_path
+    from affordlake.sim_logger.joint_states import urdf_path
 
     _, _, path = commanded
     meta = read_metadata(path)
@@ -188,8 +188,8 @@ def test_a_schema_2_logs_joint_values_are_recovered_from_its_link_frames(command
     """The view animates an older log's URDF from its link frames: the same joint values."""
     import rerun as rr
 
+    from affordlake.sim_logger.joint_states import urdf_path
     from affordlake.sim_logger.urdf_arm import _package_path, joint_values_from_links
-    from affordlake.sim_logger.urdf_meshes import urdf_path
 
     _, _, path = commanded
     log = read_episode(path)
