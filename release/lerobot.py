@@ -16,7 +16,8 @@ Data and video share one fps: LeRobot decodes the frame at ``timestamp`` with
 a 1e-4 s tolerance, so the 60 Hz pose samples are taken every (60 / fps)-th
 (t = k / fps exactly) and the 15 fps video is copied as is (re-encoded at
 ``fps`` only when it differs). The bytes depend only on the lake and the
-arguments; the folder is built beside ``--out`` and renamed onto it.
+arguments; the folder is built beside ``--out``, flushed, and renamed onto it
+(``affordlake.atomic``), as ``release build`` does.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from affordlake import atomic
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 
@@ -318,13 +320,16 @@ def export_lerobot(
             ' export one kind (--where "video_path IS NOT NULL" or "video_path IS NULL")'
         )
     out.parent.mkdir(parents=True, exist_ok=True)
+    for stale in out.parent.glob(f".{out.name}.*.tmp"):  # a killed export's scratch folder
+        shutil.rmtree(stale, ignore_errors=True)
     scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
         root = scratch / out.name
         result = _write(root, episodes, fps, bool(with_video))
+        atomic.fsync_tree(root)
         if out.exists():
             out.rmdir()  # empty (checked above)
-        root.rename(out)
+        atomic.replace(root, out)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     result.out = out
