@@ -248,8 +248,7 @@ def _features(ep: _Episode, fps: int, video_info: dict | None) -> dict:
                 "has_audio": False,
             },
         }
-    for name in ("timestamp",):
-        features[name] = scalar("float32")
+    features["timestamp"] = scalar("float32")
     for name in ("frame_index", "episode_index", "index", "task_index"):
         features[name] = scalar("int64")
     return features
