@@ -25,16 +25,18 @@ FREE_LINE = [-0.15, 0.0, 0.18, 0.15, 0.0, 0.18]
 
 @pytest.fixture(scope="module")
 def commanded(sim_episode, tmp_path_factory, request):
-    """One physics-only episode, every target sent to the controller, and its MCAP."""
-    sent: list[list[float]] = []
-    real = robot_mod.Robot.command
+    """One physics-only episode, every target PyBullet's controller was sent, and its MCAP."""
+    import pybullet as p
 
-    def recording(self, q):
-        real(self, q)
-        sent.append(list(self.target))
+    sent: list[list[float]] = []
+    real = p.setJointMotorControlArray
+
+    def recording(*args, **kwargs):
+        sent.append(list(kwargs["targetPositions"]))
+        return real(*args, **kwargs)
 
     patch = pytest.MonkeyPatch()
-    patch.setattr(robot_mod.Robot, "command", recording)
+    patch.setattr(p, "setJointMotorControlArray", recording)
     try:
         rec = sim_episode(OBJECT, index=2, action=FREE_LINE)
     finally:
