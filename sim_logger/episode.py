@@ -302,7 +302,8 @@ def _move(client, scene, start, end, params: SimParams, renderer) -> _Trajectory
     path = _Trajectory()
     for k in range(total + 1):
         t = k * params.timestep
-        if k % pose_every == 0 or k == total:
+        sample = k % pose_every == 0 or k == total
+        if sample:
             _log_pose(
                 client, robot, body, path, t, start + (end - start) * (k / motion), k <= motion
             )
@@ -311,8 +312,7 @@ def _move(client, scene, start, end, params: SimParams, renderer) -> _Trajectory
             path.frame_times.append(t)
         if k < motion:
             robot.command(robot.ik(start + (end - start) * ((k + 1) / motion)))
-        if k % pose_every == 0 or k == total:
-            # what the controller tracks from this sample on (held while settling)
+        if sample:  # what the controller tracks from this sample on (held while settling)
             path.joint_commands.append(robot.target)
         if k == total:
             break
