@@ -25,8 +25,10 @@ def joint_states_message(names, positions, velocities, t_ns: int):
     """One ``foxglove.JointStates``; ``velocities`` None for a command (targets only)."""
     from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 
+    from affordlake.sim_logger.mcap_writer import _stamp
+
     msg = JointStates()
-    msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+    _stamp(msg.timestamp, t_ns)
     if velocities is None:
         for name, q in zip(names, positions, strict=True):
             msg.joints.add(name=name, position=q)
@@ -45,6 +47,15 @@ def decode_joint_states(decoded, names: tuple[str, ...]) -> tuple[list[float], l
     vel = [by_name[n].velocity if n in by_name and by_name[n].HasField("velocity") else nan
            for n in names]  # fmt: skip
     return pos, vel
+
+
+def urdf_path(urdf: str, package: str = "pybullet_data") -> Path:
+    """The URDF file an episode's ``robot`` metadata names (only pybullet_data's are known)."""
+    if package != "pybullet_data":
+        raise ValueError(f"unknown URDF package {package!r}")
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath()) / urdf
 
 
 def _sha256(path: Path) -> str:
