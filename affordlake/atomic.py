@@ -12,6 +12,7 @@ import contextlib
 import csv
 import io
 import os
+import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -102,6 +103,18 @@ def write_csv(target: Path, fieldnames: Sequence[str], rows: Iterable[dict]) -> 
     writer.writeheader()
     writer.writerows(rows)
     write_text(target, buf.getvalue())
+
+
+def fresh_scratch(out: Path) -> Path:
+    """A new scratch folder beside ``out`` (to build in and rename onto it whole).
+
+    Scratch folders that a killed build left for the same ``out`` are removed
+    first: their names are ``.<out name>.*.tmp`` (:func:`is_temporary`).
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    for stale in out.parent.glob(f".{out.name}.*.tmp"):
+        shutil.rmtree(stale, ignore_errors=True)
+    return Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
 
 
 def is_temporary(path: Path | str) -> bool:

@@ -13,7 +13,6 @@ import hashlib
 import json
 import re
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -218,10 +217,7 @@ def build_release(
     tables = selected_tables(con)
     tables["episodes"] = _bundle_paths(tables["episodes"], video)
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    for stale in out.parent.glob(f".{out.name}.*.tmp"):  # a killed build's scratch folder
-        shutil.rmtree(stale, ignore_errors=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    scratch = atomic.fresh_scratch(out)  # and a killed build's scratch folder removed
     try:
         root = scratch / out.name
         root.mkdir()

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import tempfile
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -318,10 +317,7 @@ def export_lerobot(
             f"episode {missing.episode_id} has no video but {len(with_video)} others have:"
             ' export one kind (--where "video_path IS NOT NULL" or "video_path IS NULL")'
         )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    for stale in out.parent.glob(f".{out.name}.*.tmp"):  # a killed export's scratch folder
-        shutil.rmtree(stale, ignore_errors=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    scratch = atomic.fresh_scratch(out)  # and a killed export's scratch folder removed
     try:
         root = scratch / out.name
         result = _write(root, episodes, fps, bool(with_video))

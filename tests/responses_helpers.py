@@ -9,22 +9,9 @@ import csv
 import io
 from pathlib import Path
 
-HEADER = [
-    "response_id",
-    "episode_id",
-    "participant_id",
-    "source",
-    "valid_labels",
-    "canonical_label",
-    "freeform",
-    "robot_familiarity",
-    "sex",
-    "english_first",
-    "submitted_at",
-    "work_time_s",
-    "passed_quality_checks",
-    "quality_reason",
-]
+from affordlake.schemas.interchange import FIELDS
+
+HEADER = ["response_id", *(f for f in FIELDS if f != "response_id")]  # the interchange's columns
 
 
 def good(eps: list[str], i: int = 0, **over: str) -> dict:
