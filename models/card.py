@@ -206,8 +206,9 @@ after Sections III-D, V-C and V-D of the paper.
   ({len(info["features"]["combined"])});
   calibrated to probabilities
   (sigmoid on out-of-fold decision values, `CalibratedClassifierCV(ensemble=False)`).
-  Estimator: `{info["estimator"]}` (exact SVC up to {svm["nystroem_above"]} rows, then
-  Nystroem with {svm["nystroem_components"]} components + ridge classifier).
+  Estimator: `{info["estimator"]}` (exact SVC up to {svm["nystroem_above"]} rows to fit,
+  counted after an episode's answers are collapsed to one weighted row per label value,
+  then Nystroem with {svm["nystroem_components"]} components + ridge classifier).
 - Canonical-label predictors over the top {len(info["canonical_labels"])} canonical labels:
   multiclass RBF SVM, 1-nearest neighbour, random forest (10 trees, depth 5).
 - Modelled labels: {", ".join(info["labels"])}.

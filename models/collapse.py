@@ -33,6 +33,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
+from affordlake.models.fold_kernels import FoldDistances, kernel_svm
+
 
 def collapsible(estimator) -> bool:
     """True when ``estimator`` fitted on weighted distinct rows equals it on the repeated rows."""
@@ -171,23 +173,41 @@ def tuned_fit(
     there); each inner training part is collapsed, each inner test part is
     scored per answer (AUROC over its rows), the candidate with the highest
     mean wins (ties: the first, as GridSearchCV's rank), then is refitted on
-    all ``rows`` collapsed.
+    all ``rows`` collapsed. An inner fold's scaler and squared distances are
+    computed once and each gamma's fit runs on its precomputed kernel
+    (``models/fold_kernels.py``).
     """
     rows = np.asarray(rows)
     y = np.asarray(y)
     inner = list(search.cv.split(np.zeros((len(rows), 1)), y[rows]))
     candidates = list(ParameterGrid(search.param_grid))
-    means = []
-    for params in candidates:
-        scores = []
-        for train, test in inner:
-            model = fit_rows(
-                clone(search.estimator).set_params(**params), X, y, rows[train], distinct
-            )
-            values = apply_rows(model, "decision_function", X, rows[test], distinct)
-            scores.append(roc_auc_score(y[rows[test]], values))
-        means.append(np.mean(scores))
-    means = np.array(means)
+    scores = np.zeros((len(candidates), len(inner)))
+    for j, (train, test) in enumerate(inner):
+        kernels = _inner_kernels(search.estimator, candidates, X, rows[train], rows[test], distinct)
+        for i, params in enumerate(candidates):
+            if kernels is not None:  # one scaler and distance matrix per inner fold, every gamma
+                _, svc = kernel_svm(clone(search.estimator).set_params(**params))
+                values = kernels[i].scores(svc, y, rows[train], distinct)
+            else:
+                model = fit_rows(
+                    clone(search.estimator).set_params(**params), X, y, rows[train], distinct
+                )
+                values = apply_rows(model, "decision_function", X, rows[test], distinct)
+            scores[i, j] = roc_auc_score(y[rows[test]], values)
+    means = scores.mean(axis=1)
     best = int(np.argmin(rankdata(-means, method="min")))
     refit = fit_rows(clone(search.estimator).set_params(**candidates[best]), X, y, rows, distinct)
     return TunedFit(candidates[best], refit, means)
+
+
+def _inner_kernels(estimator, candidates: list[dict], X, train, test, distinct):
+    """Each candidate's precomputed kernel on one inner fold, or None when one is not an RBF SVC."""
+    svms = [kernel_svm(clone(estimator).set_params(**params)) for params in candidates]
+    if any(svm is None for svm in svms):
+        return None
+    scalers = [None if scaler is None else scaler.get_params() for scaler, _ in svms]
+    if any(scaler != scalers[0] for scaler in scalers):  # one scaling for every candidate
+        return None
+    distances = FoldDistances.of(svms[0][0], X, train, test, distinct)
+    kernels = [distances.kernel(svc.gamma) for _, svc in svms]
+    return kernels if all(k.finite() for k in kernels) else None

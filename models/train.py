@@ -21,6 +21,7 @@ import numpy as np
 
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
+from affordlake.models.collapse import fit_rows
 from affordlake.models.estimators import (
     CANONICAL_MODELS,
     PAPER_PROTOCOL,
@@ -37,6 +38,7 @@ from affordlake.models.validation import (
     BOOTSTRAP_RESAMPLES,
     EpisodeBootstrap,
     canonical_accuracy,
+    distinct_rows,
     interval95,
     label_cv,
     macro_roc,
@@ -142,6 +144,18 @@ def collapses(params: TrainParams, protocol: Protocol) -> bool:
     return params.collapse and protocol.grouped
 
 
+def svm_rows(episode_ids: np.ndarray, collapse: bool, n_classes: int = 2) -> int:
+    """The rows an exact SVC would fit, what ``label_svm`` decides exact vs Nystroem on.
+
+    One per answer; collapsed, at most one per (episode, class) in any fold or
+    permutation, since an episode's answers share its feature vector. So a
+    grouped protocol stays exact while episodes, not answers, are few enough.
+    """
+    if not collapse:
+        return len(episode_ids)
+    return min(len(episode_ids), n_classes * len(np.unique(episode_ids)))
+
+
 def _one_label(
     data: TrainingData,
     name: str,
@@ -153,7 +167,8 @@ def _one_label(
     """CV (and the permutation p-value) of one label on one feature set: a parallel task."""
     X, y = data.X(name), data.y(label)
     collapse = collapses(params, protocol)
-    estimator = protocol_svm(protocol, params.svm, data.n_rows, params.seed)
+    rows = svm_rows(data.episode_ids, collapse)
+    estimator = protocol_svm(protocol, params.svm, rows, params.seed)
     splits = make_splits(y, data.episode_ids, params.n_splits, params.seed, protocol.grouped)
     result = label_cv(estimator, X, y, splits, collapse)
     entry = result.to_json(DIGITS)
@@ -224,16 +239,18 @@ def _canonical_metrics(
     splits = make_splits(y, data.episode_ids[rows], params.n_splits, params.seed, protocol.grouped)
     out: dict = {"protocol": protocol.to_json(params.svm, params.n_splits)}
     svm = replace(params.svm, gamma=float(protocol.gamma))
+    collapse = collapses(params, protocol)
+    n_fit = svm_rows(data.episode_ids[rows], collapse, len(canonical))
     for name in FEATURE_SETS:
         X = data.X(name)[rows]
         scores = {
             model: round(
                 canonical_accuracy(
-                    canonical_model(model, svm, params.seed, len(y), protocol.scaling),
+                    canonical_model(model, svm, params.seed, n_fit, protocol.scaling),
                     X,
                     y,
                     splits,
-                    collapses(params, protocol),
+                    collapse,
                 ),
                 DIGITS,
             )
@@ -300,21 +317,26 @@ def evaluate(
 def fit_final(data: TrainingData, labels: list[str], canonical: list[str], params: TrainParams):
     """The models on all rows, under the primary protocol: calibrated per-label SVMs, Table III's."""
     valid, canon = {}, {}
+    collapse = collapses(params, PRIMARY_PROTOCOL)
+    n_fit = svm_rows(data.episode_ids, collapse)
+    rows = np.isin(data.canonical, canonical)
+    n_fit_canonical = svm_rows(data.episode_ids[rows], collapse, len(canonical))
     for name in FEATURE_SETS:
         X = data.X(name)
         valid[name] = {}
         for label in labels:
             y = data.y(label)
             splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
-            base = protocol_svm(PRIMARY_PROTOCOL, params.svm, data.n_rows, params.seed)
-            valid[name][label] = fit_calibrated(base, X, y, splits, params.collapse)
-        rows = np.isin(data.canonical, canonical)
+            base = protocol_svm(PRIMARY_PROTOCOL, params.svm, n_fit, params.seed)
+            valid[name][label] = fit_calibrated(base, X, y, splits, collapse)
         y = data.canonical[rows].astype(str)
-        scaling = PRIMARY_PROTOCOL.scaling
-        canon[name] = {
-            model: canonical_model(model, params.svm, params.seed, len(y), scaling).fit(X[rows], y)
-            for model in CANONICAL_MODELS
-        }
+        canon[name] = {}
+        for model in CANONICAL_MODELS:
+            estimator = canonical_model(
+                model, params.svm, params.seed, n_fit_canonical, PRIMARY_PROTOCOL.scaling
+            )
+            distinct = distinct_rows(estimator, X[rows], collapse)
+            canon[name][model] = fit_rows(estimator, X[rows], y, np.arange(len(y)), distinct)
     return valid, canon
 
 
@@ -421,7 +443,7 @@ def train(
         "label_sources": sorted(set(_sources(lake))),
         "answer_selection": _answer_selection(lake, data),
         "params": params.to_json(),
-        "estimator": "nystroem" if data.n_rows > params.svm.nystroem_above else "exact_svc",
+        "estimator": _estimator_name(data, params),
         "seed": params.seed,
         "libraries": library_versions(),
         "thresholds": {
@@ -452,6 +474,12 @@ def train(
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return TrainResult(out=out, metrics=metrics, info=info)
+
+
+def _estimator_name(data: TrainingData, params: TrainParams) -> str:
+    """What the final per-label models are (the primary protocol's rows decide)."""
+    rows = svm_rows(data.episode_ids, collapses(params, PRIMARY_PROTOCOL))
+    return "nystroem" if rows > params.svm.nystroem_above else "exact_svc"
 
 
 def _answer_selection(lake: Lake, data: TrainingData) -> dict[str, int]:

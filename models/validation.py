@@ -25,6 +25,7 @@ from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, permu
 from sklearn.utils import check_random_state
 
 from affordlake.models.collapse import DistinctRows, apply_rows, collapsible, fit_rows
+from affordlake.models.fold_kernels import fold_mean_aurocs, kernel_svm
 
 Splits = list[tuple[np.ndarray, np.ndarray]]
 MACRO_GRID = np.linspace(0.0, 1.0, 101)
@@ -118,19 +119,20 @@ def permutation_p(
     Collapsed, it is ``permutation_test_score``'s loop over the same
     permutations (one ``RandomState(seed)``, drawn in the same order), each
     permuted fold collapsed anew: a permutation splits an episode's answers
-    between labels, and the weights follow.
+    between labels, and the weights follow. An RBF SVC (behind its scaler or
+    not) fits every labeling on its fold's one precomputed kernel
+    (``models/fold_kernels.py``).
     """
     distinct = distinct_rows(estimator, X, collapse)
     if distinct is not None:
         rng = check_random_state(seed)
-        score = _fold_mean_auroc(estimator, X, y, splits, distinct)
-        permuted = np.array(
-            [
-                _fold_mean_auroc(estimator, X, y[rng.permutation(len(y))], splits, distinct)
-                for _ in range(n_permutations)
-            ]
-        )
-        return float((np.sum(permuted >= score) + 1.0) / (n_permutations + 1))
+        labelings = [y] + [y[rng.permutation(len(y))] for _ in range(n_permutations)]
+        if kernel_svm(estimator) is not None:  # one kernel per fold for every permutation
+            score, *permuted = fold_mean_aurocs(estimator, X, labelings, splits, distinct)
+        else:
+            score, *permuted = [_fold_mean_auroc(estimator, X, yp, splits, distinct)
+                                for yp in labelings]  # fmt: skip
+        return float((np.sum(np.array(permuted) >= score) + 1.0) / (n_permutations + 1))
     _, _, p = permutation_test_score(
         estimator,
         X,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from models_helpers import rule_lake
 from sklearn.base import clone
+from sklearn.linear_model import RidgeClassifier
 from sklearn.model_selection import GridSearchCV
 from sklearn.neighbors import KNeighborsClassifier
 
@@ -102,6 +103,24 @@ def test_ungrouped_folds_give_the_same_scores_but_not_the_same_ties(split_data):
     assert not collapses(TrainParams(), PAPER_PROTOCOL) and collapses(
         TrainParams(), PRIMARY_PROTOCOL
     )
+
+
+def test_a_folds_precomputed_kernel_gives_the_rbf_svms_decision_values(split_data):
+    """What every permutation reuses: one scaler and kernel per fold, any labels on them."""
+    from affordlake.models.fold_kernels import FoldKernel, kernel_svm
+
+    X, y = split_data.X("combined"), split_data.y("push")
+    distinct = DistinctRows.of(X)
+    rng = np.random.default_rng(0)
+    for base in (exact_svm(TIGHT), scaled(exact_svm(TIGHT), "standard")):
+        _, svc = kernel_svm(base)
+        for rows, test in make_splits(y, split_data.episode_ids, 4, 0):
+            kernel = FoldKernel.of(base, X, rows, test, distinct)
+            for labels in (y, y[rng.permutation(len(y))]):
+                rbf = fit_rows(clone(base), X, labels, rows, distinct).decision_function(X[test])
+                precomputed = kernel.scores(svc, labels, rows, distinct)
+                np.testing.assert_allclose(precomputed, rbf, atol=1e-6)
+    assert kernel_svm(approximate_svm(TIGHT, 0)) is None  # Nystroem: fitted as it is
 
 
 @pytest.mark.slow
@@ -227,3 +246,21 @@ def test_train_metrics_are_unchanged_where_the_problem_is_the_same(tmp_path):
             assert b["valid_labels"][name]["per_label"][label]["p_value"] == entry["p_value"]
     assert a["canonical"] == b["canonical"]
     assert a["paper_protocol"] == b["paper_protocol"]  # ungrouped: the old rows, bit for bit
+
+
+def test_the_nystroem_switch_counts_the_rows_the_exact_svm_would_fit(split_data):
+    """80 episodes x 4 answers: 320 answers, at most 160 collapsed rows per label."""
+    from sklearn.svm import SVC
+
+    from affordlake.models.train import fit_final, svm_rows, top_canonical, top_labels
+
+    assert svm_rows(split_data.episode_ids, collapse=False) == 320
+    assert svm_rows(split_data.episode_ids, collapse=True) == 160
+    assert svm_rows(split_data.episode_ids, collapse=True, n_classes=5) == 320  # capped by answers
+    params = TrainParams(labels=1, svm=replace(SVMParams(), nystroem_above=200))
+    labels, canonical = top_labels(split_data, 1, 4), top_canonical(split_data, 2, 4)
+    for collapse, exact in [(True, True), (False, False)]:
+        valid, _ = fit_final(split_data, labels, canonical, replace(params, collapse=collapse))
+        final = valid["effects"][labels[0]].estimator.steps[-1][1]  # behind the scaler
+        assert isinstance(final, SVC) == exact
+        assert exact or isinstance(final.steps[-1][1], RidgeClassifier)  # Nystroem + ridge
