@@ -160,9 +160,9 @@ def _register_next(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--strategy",
         choices=STRATEGIES,
-        default="lmu",
-        help="random (uniform), margin (model uncertainty), lmu (label and model"
-        " uncertainty: split answers count)",
+        default="random",
+        help="random (uniform; the default: it measured best, docs/active-labeling.md),"
+        " margin (model uncertainty), lmu (label and model uncertainty: split answers count)",
     )
     p.add_argument(
         "--seed",

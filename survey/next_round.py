@@ -88,7 +88,7 @@ def next_episodes(
     lake_root: Path | str,
     model_dir: Path | str,
     n: int,
-    strategy: str = "lmu",
+    strategy: str = "random",
     seed: int = 0,
     cap: int = DEFAULT_CAP,
     held_out: list[str] | None = None,

@@ -159,7 +159,7 @@ def test_the_selection_file_round_trips_and_refuses_edits(line, tmp_path, capsys
     assert main(["survey", "next", "--lake", str(lake), "--model", str(model), "--n", "2",
                  "--format", "json"]) == 0  # fmt: skip
     printed = json.loads(capsys.readouterr().out)
-    assert printed["strategy"] == "lmu" and len(printed["episodes"]) == 2
+    assert printed["strategy"] == "random" and len(printed["episodes"]) == 2  # the default
 
 
 def test_next_output_drives_the_simulated_crowd_and_the_web_queue(labelled_lake, tmp_path):
@@ -178,9 +178,8 @@ def test_next_output_drives_the_simulated_crowd_and_the_web_queue(labelled_lake,
     base = ["--lake", str(lake)]
     train(lake, model, FAST)
     sel = tmp_path / "sel.json"
-    assert (
-        main(["survey", "next", *base, "--model", str(model), "--n", "4", "--out", str(sel)]) == 0
-    )
+    argv = ["survey", "next", *base, "--model", str(model), "--n", "4", "--strategy", "lmu"]
+    assert main([*argv, "--out", str(sel)]) == 0
     chosen = read_selection(sel)
 
     port = free_port()
