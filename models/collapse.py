@@ -186,8 +186,8 @@ def tuned_fit(
         kernels = _inner_kernels(search.estimator, candidates, X, rows[train], rows[test], distinct)
         for i, params in enumerate(candidates):
             if kernels is not None:  # one scaler and distance matrix per inner fold, every gamma
-                _, svc = kernel_svm(clone(search.estimator).set_params(**params))
-                values = kernels[i].scores(svc, y, rows[train], distinct)
+                svc, kernel = kernels[i]
+                values = kernel.scores(svc, y, rows[train], distinct)
             else:
                 model = fit_rows(
                     clone(search.estimator).set_params(**params), X, y, rows[train], distinct
@@ -201,7 +201,8 @@ def tuned_fit(
 
 
 def _inner_kernels(estimator, candidates: list[dict], X, train, test, distinct):
-    """Each candidate's precomputed kernel on one inner fold, or None when one is not an RBF SVC."""
+    """Each candidate's (SVC, precomputed kernel) on one inner fold; None when one is not an
+    RBF SVC behind the same scaler as the others."""
     svms = [kernel_svm(clone(estimator).set_params(**params)) for params in candidates]
     if any(svm is None for svm in svms):
         return None
@@ -209,5 +210,4 @@ def _inner_kernels(estimator, candidates: list[dict], X, train, test, distinct):
     if any(scaler != scalers[0] for scaler in scalers):  # one scaling for every candidate
         return None
     distances = FoldDistances.of(svms[0][0], X, train, test, distinct)
-    kernels = [distances.kernel(svc.gamma) for _, svc in svms]
-    return kernels if all(k.finite() for k in kernels) else None
+    return [(svc, distances.kernel(svc.gamma)) for _, svc in svms]

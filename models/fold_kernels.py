@@ -98,9 +98,6 @@ class FoldKernel:
         scaler, svc = kernel_svm(estimator)
         return FoldDistances.of(scaler, X, train, test, distinct).kernel(svc.gamma)
 
-    def finite(self) -> bool:
-        return bool(np.isfinite(self.train).all() and np.isfinite(self.test).all())
-
     def scores(
         self, svc: SVC, y: np.ndarray, train: np.ndarray, distinct: DistinctRows
     ) -> np.ndarray:
@@ -123,10 +120,9 @@ def fold_mean_aurocs(
     from sklearn import config_context
 
     _, svc = kernel_svm(estimator)
+    # euclidean_distances refuses NaN and infinity in the (scaled) features, so the
+    # kernels are finite: the fits below skip that check (a tenth of their time)
     kernels = [FoldKernel.of(estimator, X, train, test, distinct) for train, test in splits]
-    if not all(k.finite() for k in kernels):
-        raise ValueError("the features hold NaN or infinity")
-    # checked once here, not in each of the fits' input checks (a tenth of their time)
     with config_context(assume_finite=True):
         return np.array(
             [

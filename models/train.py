@@ -329,14 +329,14 @@ def fit_final(data: TrainingData, labels: list[str], canonical: list[str], param
             splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
             base = protocol_svm(PRIMARY_PROTOCOL, params.svm, n_fit, params.seed)
             valid[name][label] = fit_calibrated(base, X, y, splits, collapse)
-        y = data.canonical[rows].astype(str)
+        X_canonical, y = X[rows], data.canonical[rows].astype(str)
         canon[name] = {}
         for model in CANONICAL_MODELS:
             estimator = canonical_model(
                 model, params.svm, params.seed, n_fit_canonical, PRIMARY_PROTOCOL.scaling
             )
-            distinct = distinct_rows(estimator, X[rows], collapse)
-            canon[name][model] = fit_rows(estimator, X[rows], y, np.arange(len(y)), distinct)
+            distinct = distinct_rows(estimator, X_canonical, collapse)
+            canon[name][model] = fit_rows(estimator, X_canonical, y, np.arange(len(y)), distinct)
     return valid, canon
 
 
