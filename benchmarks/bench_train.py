@@ -24,12 +24,17 @@ get the same settings.
 Target: the second lake (3,000 answers on 540 episodes) <= 2.5x the first (the
 demo lake), new path.
 
+Part 4 (``--blocks A B ...``): where that time goes: CPU seconds of each block
+of `train`'s evaluation (the primary protocol with its permutations, the
+paper's, each variant, Table III's three blocks) and of the final fits, per
+lake, with each block's ratio to the first lake.
+
 A labelled lake of this size: ``affordlake simulate --lake L --episodes-per-object
 200 --no-video`` then ``affordlake ingest episodes --lake L`` and ``affordlake
 survey simulate --lake L --responses 20000``. Exits 1 when a target is missed.
 
     .venv/bin/python benchmarks/bench_train.py --lake L [--demo-lake demo-lake]
-        [--train-lakes demo-lake L3000 L20000 [--permutations N]]
+        [--train-lakes demo-lake L3000 L20000 [--permutations N]] [--blocks demo-lake L3000]
 """
 
 from __future__ import annotations
@@ -116,6 +121,12 @@ def _timed_train(lake: Path, params: TrainParams) -> tuple[float, float, dict, i
     return cpu, wall, result.metrics, result.info["lake"]["training_rows"]
 
 
+def _warm_up(lake: Path) -> None:
+    """An untimed short `train`: the first in a process pays its imports and first calls
+    (~10 CPU-s), which would count against the first lake only and understate every ratio."""
+    _timed_train(lake, TrainParams(n_jobs=1, n_permutations=0, variants=False, bootstrap=10))
+
+
 def _grouped_blocks(metrics: dict) -> dict[str, dict]:
     return {
         "primary": metrics["valid_labels"],
@@ -137,6 +148,7 @@ def part3(lakes: list[Path], permutations: int, variants: bool, old_lakes: int) 
           f" variants {'on' if variants else 'off'}, 1 worker, 1 BLAS thread")  # fmt: skip
     print(f"{'lake':28s} {'answers':>7s} {'old cpu s':>9s} {'new cpu s':>9s} {'old/new':>7s}"
           f" {'new/first':>9s} {'old/first':>9s}  metric moves (max |dAUROC|; p, canonical differing)")  # fmt: skip
+    _warm_up(lakes[0])
     first, ok = None, True
     for i, lake in enumerate(lakes):
         runs = {}
@@ -186,6 +198,57 @@ def part3(lakes: list[Path], permutations: int, variants: bool, old_lakes: int) 
     return ok
 
 
+def _blocks(lake: Path, permutations: int) -> dict[str, float]:
+    """CPU seconds of each block of `train`'s evaluation and of the final fits, as `train` runs them."""
+    from affordlake.models import train as T
+    from affordlake.models.estimators import PAPER_PROTOCOL, PRIMARY_PROTOCOL, VARIANTS
+    from affordlake.models.validation import EpisodeBootstrap
+    from affordlake.progress import Bar
+
+    params = TrainParams(n_jobs=1, n_permutations=permutations)
+    data = load_training(lake, params.source, params.action_type)
+    labels = top_labels(data, params.labels, params.n_splits)
+    canonical = T.top_canonical(data, params.labels, params.n_splits)
+    bootstrap = EpisodeBootstrap.draw(data.episode_ids, params.bootstrap, params.seed)
+    valid = {"primary + permutations": (PRIMARY_PROTOCOL, True), "paper": (PAPER_PROTOCOL, False),
+             **{name: (protocol, False) for name, protocol in VARIANTS.items()}}  # fmt: skip
+    steps = {
+        **{name: lambda p=p, perm=perm: T._valid_label_metrics(
+            data, labels, params, p, bootstrap, Bar(None, None), permute=perm)
+           for name, (p, perm) in valid.items()},
+        "Table III (3 blocks)": lambda: [
+            T._canonical_metrics(data, canonical, params, p)
+            for p in (PRIMARY_PROTOCOL, PAPER_PROTOCOL, VARIANTS["raw_units"])
+        ],
+        "final fits": lambda: T.fit_final(data, labels, canonical, params),
+    }  # fmt: skip
+    seconds = {}
+    with threadpool_limits(1):
+        for name, step in steps.items():
+            t = time.process_time()
+            step()
+            seconds[name] = time.process_time() - t
+    return seconds
+
+
+def part4(lakes: list[Path], permutations: int) -> None:
+    """Where `train`'s time goes, per block, and how each block grows from the first lake."""
+    _warm_up(lakes[0])
+    per_lake = {lake: _blocks(lake, permutations) for lake in lakes}
+    first = per_lake[lakes[0]]
+    print(f"CPU s per block of train ({permutations} permutations, 1 process, 1 BLAS thread);"
+          " in brackets, over the first lake")  # fmt: skip
+    print(f"{'block':24s} " + " ".join(f"{str(lake)[-20:]:>20s}" for lake in lakes))
+    for name in [*first, "total"]:
+        cells = []
+        for lake in lakes:
+            s = per_lake[lake]
+            value = sum(s.values()) if name == "total" else s[name]
+            base = sum(first.values()) if name == "total" else first[name]
+            cells.append(f"{value:8.1f} ({value / base:5.2f}x)".rjust(20))
+        print(f"{name:24s} " + " ".join(cells))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lake", type=Path, help="labelled lake with >= --responses responses")
@@ -197,11 +260,13 @@ def main() -> int:
     parser.add_argument(
         "--old-lakes", type=int, help="part 3: the old path on the first K lakes only"
     )
+    parser.add_argument("--blocks", type=Path, nargs="+", help="part 4: CPU s per block")
     parser.add_argument("--no-variants", action="store_true",
                         help="part 3 without the variant protocols (raw units, tuned gamma)")  # fmt: skip
     args = parser.parse_args()
-    if not args.lake and not args.demo_lake and not args.train_lakes:
-        parser.error("give --lake (part 1), --demo-lake (part 2) and/or --train-lakes (part 3)")
+    if not (args.lake or args.demo_lake or args.train_lakes or args.blocks):
+        parser.error("give --lake (part 1), --demo-lake (part 2), --train-lakes (part 3)"
+                     " and/or --blocks (part 4)")  # fmt: skip
     ok = True
     if args.lake:
         ok &= part1(args.lake, args.responses, args.labels)
@@ -210,6 +275,8 @@ def main() -> int:
     if args.train_lakes:
         old_lakes = len(args.train_lakes) if args.old_lakes is None else args.old_lakes
         ok &= part3(args.train_lakes, args.permutations, not args.no_variants, old_lakes)
+    if args.blocks:
+        part4(args.blocks, args.permutations)
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print("machine shared with other jobs: ratios are in-process, wall times are not")
     return 0 if ok else 1
