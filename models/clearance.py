@@ -23,6 +23,7 @@ from affordlake.lake import Lake
 from affordlake.models.verify_actions import Simulator
 from affordlake.schemas.action_types import LINE
 from affordlake.schemas.primitives import PrimitiveSpaces, primitive
+from affordlake.sim_logger.episode import SimParams
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,7 @@ def fit_clearance(
     frame: str,
     params: ClearanceParams | None = None,
     action_type: str = LINE,
+    sim_params: str | None = None,
 ) -> StartClearance:
     """Try the starts of random actions in the box [low, high) at random yaws.
 
@@ -83,7 +85,9 @@ def fit_clearance(
     k = kind.start_parameters
     drawn = rng.uniform(np.asarray(low)[:k], np.asarray(high)[:k], size=(params.samples, k))
     yaws = rng.uniform(-math.pi, math.pi, size=params.samples)
-    sim = Simulator(lake, object_id, frame)
+    sim = Simulator(
+        lake, object_id, frame, None if sim_params is None else SimParams.from_json(sim_params)
+    )
     spaces = sim.params.primitives
     starts = kind.start_point(drawn, spaces)
     try:

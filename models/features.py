@@ -29,6 +29,11 @@ from affordlake.schemas.action_frame import (
 )
 from affordlake.schemas.action_types import LINE, check_action_type
 from affordlake.schemas.primitives import Line, primitive
+from affordlake.schemas.tool_orientation import (
+    LEGACY_TOOL_ORIENTATION,
+    single_tool_orientation,
+    tool_orientation_of,
+)
 
 ACTION_FEATURES = Line.FEATURES  # the paper's (Table III)
 EFFECT_FEATURES = ("e_dx", "e_dy", "e_dz", "e_qx", "e_qy", "e_qz", "e_qw")
@@ -57,6 +62,7 @@ class TrainingData:
     labels: np.ndarray  # (n, len(vocabulary)) 0/1
     canonical: np.ndarray  # (n,) canonical label, "" when none
     action_frame: str = DEFAULT_ACTION_FRAME  # the frame the actions are in
+    tool_orientation: str = LEGACY_TOOL_ORIENTATION  # where the gripper pointed (one per set)
     action_type: str = LINE  # every row's (schemas/action_types.py)
     action_features: tuple[str, ...] = ACTION_FEATURES  # the first columns of ``features``
 
@@ -105,9 +111,10 @@ def load_training(
     action_type = _one_action_type(lake, labelled, action_type)
     table = run_query(lake, "training_set", {"source": source, "action_type": action_type})
     data = training_from_table(table, where=str(lake), action_type=action_type)
-    frames = action_frames(lake, f"{labelled} AND action_type = $t", {"t": action_type})
+    frames, tools = episode_settings(lake, f"{labelled} AND action_type = $t", {"t": action_type})
     frame = single_action_frame(frames, f"{lake}: training_set")
-    return replace(data, action_frame=frame)
+    tool = single_tool_orientation(tools, f"{lake}: training_set")
+    return replace(data, action_frame=frame, tool_orientation=tool)
 
 
 def _one_action_type(lake, where_sql: str, wanted: str | None) -> str:
@@ -130,8 +137,11 @@ def _one_action_type(lake, where_sql: str, wanted: str | None) -> str:
     return rows[0]["action_type"] if rows else LINE
 
 
-def action_frames(lake, where_sql: str = "TRUE", params: dict | None = None) -> dict[str, int]:
-    """{action frame: episodes} over the lake's episodes that satisfy ``where_sql``.
+def episode_settings(
+    lake, where_sql: str = "TRUE", params: dict | None = None
+) -> tuple[dict[str, int], dict[str, int]]:
+    """({action frame: episodes}, {tool orientation: episodes}) over the episodes ``where_sql``
+    keeps: the two settings that decide where an action's numbers put the hand.
 
     Grouped by the ``sim_params`` text first (one value per batch), so a
     million episodes cost one scan and a handful of JSON parses.
@@ -144,10 +154,16 @@ def action_frames(lake, where_sql: str = "TRUE", params: dict | None = None) -> 
         what="action frames",
     ).to_pylist()
     frames: dict[str, int] = {}
+    tools: dict[str, int] = {}
     for r in rows:
-        frame = action_frame_of(r["sim_params"], f"{lake}: episodes.sim_params")
+        where = f"{lake}: episodes.sim_params"
+        frame, tool = (
+            action_frame_of(r["sim_params"], where),
+            tool_orientation_of(r["sim_params"], where),
+        )
         frames[frame] = frames.get(frame, 0) + int(r["n"])
-    return frames
+        tools[tool] = tools.get(tool, 0) + int(r["n"])
+    return frames, tools
 
 
 def action_columns(

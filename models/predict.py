@@ -27,6 +27,7 @@ from affordlake.models.persist import load
 from affordlake.models.train import MODEL_FORMAT
 from affordlake.queries.runner import run_sql
 from affordlake.schemas.action_frame import LEGACY_ACTION_FRAME, action_frame_of
+from affordlake.schemas.tool_orientation import LEGACY_TOOL_ORIENTATION, tool_orientation_of
 from affordlake.schemas.vocabulary import in_label_order
 from affordlake.tables import read_table
 
@@ -56,6 +57,11 @@ class LabelModel:
     def action_frame(self) -> str:
         """The frame of the actions it was trained on (models before format 2: centroid)."""
         return str(self.info.get("action_frame", LEGACY_ACTION_FRAME))
+
+    @property
+    def tool_orientation(self) -> str:
+        """Where the gripper pointed in its episodes (models before the option: down)."""
+        return str(self.info.get("tool_orientation", LEGACY_TOOL_ORIENTATION))
 
     @property
     def action_type(self) -> str:
@@ -209,6 +215,12 @@ def episode_features(
         raise AffordlakeError(
             f"--episode {episode_id!r}: its action is in the {found} frame, the model was"
             f" trained on {frame}-frame actions"
+        )
+    tool = tool_orientation_of(row["sim_params"])
+    if model is not None and tool != model.tool_orientation:
+        raise AffordlakeError(
+            f"--episode {episode_id!r}: its tool pointed {tool}, the model was trained on"
+            f" episodes with the tool pointing {model.tool_orientation}"
         )
     action_type = model.action_type if model else "line"
     if row["action_type"] != action_type:

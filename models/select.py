@@ -48,10 +48,10 @@ TRIALS = 4  # simulated episodes per chosen action under --verify
 
 
 def _episodes(lake: Lake, model):
-    """The lake's episodes of the model's type whose actions are in its frame: no others.
+    """The lake's episodes of the model's type, frame and tool orientation: no others.
 
-    Another frame's actions are other positions, and another primitive's
-    another motion, so neither the forward model nor the search box may use
+    Another frame's actions are other positions, another orientation's touch
+    with another part of the hand, and another primitive's another motion, so neither the forward model nor the search box may use
     them: the search stays within the model's one type. The actions are the
     model's own features, read as ``train`` read them (``action_columns``).
     """
@@ -63,13 +63,14 @@ def _episodes(lake: Lake, model):
     table = run_sql(
         lake,
         f"SELECT {columns} FROM episodes WHERE action_frame(sim_params) = $frame"
-        " AND action_type = $type",
-        {"frame": frame, "type": action_type},
+        " AND tool_orientation(sim_params) = $tool AND action_type = $type",
+        {"frame": frame, "tool": model.tool_orientation, "type": action_type},
     )
     if table.num_rows == 0:
         raise AffordlakeError(
-            f"{lake.root}: no {action_type} episodes in the {frame} action frame the model was"
-            " trained in (run `affordlake ingest episodes`, or use the lake the model came from)"
+            f"{lake.root}: no {action_type} episodes in the {frame} action frame with the tool"
+            f" pointing {model.tool_orientation}, as the model was trained (run `affordlake"
+            " ingest episodes`, or use the lake the model came from)"
         )
     _, action_cols = action_columns(
         table, action_type, model.action_features, f"{lake.root}: episodes"
@@ -181,7 +182,7 @@ def select_action(
     else:
         result = head | _by_forward_model(
             lake, model, object_id, label, objects, actions, effects, low, high, n, seed,
-            feature_set, cem,
+            feature_set, cem, sim_params[first],
         )  # fmt: skip
         excluded = []
     if verify:
@@ -238,13 +239,14 @@ def _by_simulation(
 
 def _by_forward_model(
     lake, model, object_id, label, objects, actions, effects, low, high, n, seed, feature_set,
-    cem,
+    cem, sim_params,
 ) -> dict:  # fmt: skip
     """``--search model``: CEM over the learned forward model and the start clearance."""
     forward = choose_forward(objects, actions, effects, seed)
     clearance = fit_clearance(
-        lake, object_id, low, high, seed, model.action_frame, action_type=model.action_type
-    )
+        lake, object_id, low, high, seed, model.action_frame, action_type=model.action_type,
+        sim_params=sim_params,
+    )  # fmt: skip
 
     def label_probability(candidates: np.ndarray) -> np.ndarray:
         samples = forward.model.samples(forward_inputs([object_id] * len(candidates), candidates))

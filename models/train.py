@@ -434,6 +434,7 @@ def train(
         "canonical_labels": canonical,
         "features": {name: list(data.feature_names(name)) for name in FEATURE_SETS},
         "action_frame": data.action_frame,
+        "tool_orientation": data.tool_orientation,
         "action_type": data.action_type,
         "protocol": PRIMARY_PROTOCOL.to_json(params.svm, params.n_splits),
         "units": UNITS,

@@ -30,6 +30,7 @@ from affordlake.lake import Lake
 from affordlake.progress import progress_bar
 from affordlake.queries.runner import run_sql
 from affordlake.rotations import quat_mul, yaw_quat
+from affordlake.schemas.tool_orientation import TOOL_QUATS
 from affordlake.sim_logger.actions import frame_origin
 from affordlake.sim_logger.collision import collision_model
 from affordlake.sim_logger.episode import (
@@ -206,7 +207,8 @@ class Simulator:
         if below_table_clearance(target, self.params):
             return False
         scene.robot.reset(PARK_POSE)
-        if reach_error(scene.robot, target) > self.params.ik_tolerance_m:
+        tool = TOOL_QUATS[self.params.tool_orientation]  # where the episode points the hand
+        if reach_error(scene.robot, target, tool) > self.params.ik_tolerance_m:
             return False
         return arm_is_clear(scene, self.params)
 

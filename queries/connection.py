@@ -15,6 +15,7 @@ Besides the views it declares what the queries share:
   ``queries/_label_sets.sql``: the label sets of the pair queries as bitmasks;
 - ``freeform_label(text)``: the lake's freeform normaliser, as SQL.
 - ``action_frame(sim_params)``: the episode's action frame (support | centroid).
+- ``tool_orientation(sim_params)``: where its gripper pointed (down | forward).
 """
 
 from __future__ import annotations
@@ -32,10 +33,11 @@ from affordlake.lake import Lake
 from affordlake.schemas.action_frame import action_frame_of
 from affordlake.schemas.freeform import normalise
 from affordlake.schemas.table_schemas import TABLES
+from affordlake.schemas.tool_orientation import tool_orientation_of
 from affordlake.tables import check_versions, table_source, table_versions
 
 LABEL_TYPE = "valid_label"
-_REGISTERED: set[int] = set()  # engines that have freeform_label and action_frame
+_REGISTERED: set[int] = set()  # engines that have the Python functions above
 SHARED_SQL = "_label_sets.sql"
 RANK_SQL = "_label_rank.sql"
 
@@ -53,6 +55,13 @@ def action_frame(sim_params: str | None) -> str:
     """The action frame an episode's ``sim_params`` records, as SQL (schemas/action_frame.py)."""
 
     return action_frame_of(sim_params)
+
+
+def tool_orientation(sim_params: str | None) -> str:
+    """The tool orientation an episode's ``sim_params`` records, as SQL
+    (schemas/tool_orientation.py)."""
+
+    return tool_orientation_of(sim_params)
 
 
 def add_label_rank(con: duckdb.DuckDBPyConnection) -> None:
@@ -130,7 +139,12 @@ def connect(
     # (asking duckdb_functions() would visit every lake this process attached)
     engine = catalog.engine()
     if id(engine) not in _REGISTERED:
-        for name, function in (("freeform_label", freeform_label), ("action_frame", action_frame)):
+        functions = (
+            ("freeform_label", freeform_label),
+            ("action_frame", action_frame),
+            ("tool_orientation", tool_orientation),
+        )
+        for name, function in functions:
             with contextlib.suppress(duckdb.CatalogException):
                 engine.cursor().create_function(
                     name,

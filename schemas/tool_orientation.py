@@ -52,3 +52,20 @@ def tool_orientation_of(sim_params: str | dict | None, where: str = "sim_params"
         return LEGACY_TOOL_ORIENTATION
     params = json.loads(sim_params) if isinstance(sim_params, str) else sim_params
     return check_tool_orientation(params.get("tool_orientation", LEGACY_TOOL_ORIENTATION), where)
+
+
+def single_tool_orientation(orientations: dict[str, int], where: str) -> str:
+    """The one tool orientation of a set of episodes ({orientation: episodes}); mixing is refused.
+
+    The same action meets the object with the palm in one and the fingertips in
+    the other, so a model, a clearance or a search over both would mix two robots.
+    """
+    present = sorted(o for o, n in orientations.items() if n)
+    if len(present) > 1:
+        counts = ", ".join(f"{orientations[o]} {o}" for o in present)
+        raise AffordlakeError(
+            f"{where}: episodes of two tool orientations ({counts}); the same action touches"
+            " the object with another part of the hand in each, so they cannot be learned"
+            " together (simulate one --tool-orientation per lake)"
+        )
+    return present[0] if present else LEGACY_TOOL_ORIENTATION

@@ -19,6 +19,7 @@ def rule_lake(
     seed: int = 0,
     vocabulary: tuple[str, ...] = VOCABULARY,
     frames: tuple[str | None, ...] = (None,),
+    tools: tuple[str | None, ...] = (None,),
 ):
     """A lake whose ``push`` label follows ``rule``; every other response says ``nothing``.
 
@@ -28,7 +29,8 @@ def rule_lake(
     - ``split``: each response on its own says push with probability 0.8 where the
       threshold says push, 0.2 where not, so an episode's answers disagree.
 
-    ``frames`` cycles over the episodes as their ``sim_params.action_frame``.
+    ``frames`` cycles over the episodes as their ``sim_params.action_frame``,
+    ``tools`` as their ``sim_params.tool_orientation`` (None: not recorded).
     Actions are uniform in a 0.3 m box; effects: displacement uniform in +-0.3 m,
     small rotations (quaternion near identity), as episodes' effects are.
     """
@@ -52,7 +54,9 @@ def rule_lake(
     for i in range(episodes):
         eid = f"ep{i:04d}"
         frame = frames[i % len(frames)]  # None: sim_params of before the action frame
-        sim = "{}" if frame is None else json.dumps({"action_frame": frame})
+        tool = tools[i % len(tools)]
+        settings = {"action_frame": frame, "tool_orientation": tool}
+        sim = json.dumps({k: v for k, v in settings.items() if v is not None})
         rows.append({"episode_id": eid, **dict(zip(ACTION, actions[i], strict=True)),
                      **dict(zip(EFFECT, effects[i], strict=True)), "sim_params": sim})  # fmt: skip
         label = "push" if push[i] else "nothing"

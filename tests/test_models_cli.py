@@ -210,6 +210,15 @@ def test_a_lake_of_two_action_frames_is_refused_in_one_line(tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_a_lake_of_two_tool_orientations_is_refused_in_one_line(tmp_path, capsys):
+    lake = rule_lake(tmp_path / "mixed", episodes=40, tools=("down", "forward", None)).root
+    err = one_error(capsys, ["train", "--lake", str(lake), "--out", str(tmp_path / "m"),
+                          "--labels", "2", "--permutations", "0"])  # fmt: skip
+    assert "two tool orientations (27 down, 13 forward)" in err  # unrecorded: down
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.slow
 def test_a_support_frame_lake_trains_and_records_its_frame(tmp_path, capsys):
     lake = rule_lake(tmp_path / "support", episodes=40, frames=("support",)).root
     out = tmp_path / "m"
@@ -223,4 +232,10 @@ def test_a_support_frame_lake_trains_and_records_its_frame(tmp_path, capsys):
     assert "training" in captured.err and "28/28" in captured.err
     assert set(summary["macro_auroc"]) == {"paper's protocol", "primary (grouped folds)",
                                            "raw_units", "tuned_gamma"}  # fmt: skip
-    assert json.loads((out / "model.json").read_text())["action_frame"] == "support"
+    info = json.loads((out / "model.json").read_text())
+    assert info["action_frame"] == "support" and info["tool_orientation"] == "down"
+    # an episode whose tool pointed forward is another robot's: the down model refuses it
+    forward = rule_lake(tmp_path / "forward", episodes=4, frames=("support",), tools=("forward",))
+    err = one_error(capsys, ["predict", "--model", str(out), "--lake", str(forward.root),
+                             "--episode", "ep0000"])  # fmt: skip
+    assert "its tool pointed forward, the model was trained on episodes with the tool" in err

@@ -169,6 +169,18 @@ def test_start_clearance_is_learned_from_pybullet_tries(tmp_path):
     centroid = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "centroid", params)
     far_low = (centroid.starts[:, 2] < 0.02) & (centroid.starts[:, 0] < -0.1)
     assert far_low.sum() > 3 and centroid.clear[far_low].all()
+    # the lake's sim_params pose the hand: pointing forward it reaches 3.6 cm below the tool
+    # point, so the table clearance is 4.5 cm and the starts between 2 and 4.5 cm never run
+    from affordlake.schemas.tool_orientation import FORWARD
+    from affordlake.sim_logger.episode import SimParams
+
+    forward_params = json.dumps(SimParams(video=False).for_tool(FORWARD).to_json())
+    forward = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params,
+                            sim_params=forward_params)  # fmt: skip
+    between = (forward.starts[:, 2] > 0.02) & (forward.starts[:, 2] < 0.045)
+    far = forward.starts[:, 0] < -0.1
+    assert (between & far).sum() > 3 and not forward.clear[between].any()
+    assert clearance.clear[between & far].all()  # the same tries pointing down start
 
 
 class _Quiet(http.server.SimpleHTTPRequestHandler):
