@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from affordlake.models.features import ACTION_FEATURES
+from affordlake.schemas.tool_orientation import DEFAULT_TOOL_ORIENTATION
 
 
 @dataclass(frozen=True)
@@ -21,6 +22,7 @@ class PushedAlongX:
     """A labeling function in closed form: P(pushed | a, e) = sigmoid((dx - 2 cm) / 5 mm)."""
 
     action_frame: str = "support"
+    tool_orientation: str = DEFAULT_TOOL_ORIENTATION  # the lakes below are simulated so
     action_type: str = "line"
     action_features: tuple[str, ...] = ACTION_FEATURES
 
