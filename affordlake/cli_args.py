@@ -8,6 +8,7 @@ stays fast. A subcommand says what it needs with one call each::
     add_format(p)               # --format table|csv|json|parquet (a command's result)
     add_summary(p)              # --format text|json and --quiet (a writing command's summary)
     add_report_format(p)        # --format text|json (a report; old --json kept)
+    add_quality_policy(p, QUALITY_POLICIES, DEFAULT_QUALITY_POLICY)  # which answers count
 
 and choices come from the constants that define them (``choices=SOURCES``),
 never from a copy. ``--format`` is always what a command *prints*; what it
@@ -173,6 +174,24 @@ def add_report_format(parser: argparse.ArgumentParser) -> None:
         const="json",
         replacement="--format json",
         help="deprecated: use --format json",
+    )
+
+
+def add_quality_policy(
+    parser: argparse.ArgumentParser,
+    policies: tuple[str, ...],
+    default: str | None,
+    what: str = "the answers counted",
+) -> None:
+    """``--quality-policy``: which answers pass the quality checks (the policies are
+    schemas/quality_policy.py's, passed in: the ground imports no contract)."""
+    parser.add_argument(
+        "--quality-policy",
+        choices=policies,
+        default=default,
+        help=f"{what}: paper (Sec. IV-C: the source's flags and the 10-answer cap) or strict"
+        " (also drop an answer whose canonical label is not among its ticked labels)"
+        + (f" (default {default})" if default else ""),
     )
 
 

@@ -21,6 +21,11 @@ import pyarrow as pa
 from affordlake.ingest.interchange_rows import ID_RAW, RAW, RawBatch
 from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
 from affordlake.schemas.interchange import CROWD_VERSIONS, FALSE_WORDS, SOURCES, TRUE_WORDS
+from affordlake.schemas.quality_policy import (
+    CANONICAL_OUTSIDE_VALID,
+    OVER_CAP,
+    SURVEYS_PER_PARTICIPANT,
+)
 from affordlake.schemas.vocabulary import NOTHING
 
 
@@ -73,8 +78,9 @@ def _enum(field: str, allowed: tuple[str, ...], column: str | None = None) -> Ru
 # The one home of "the canonical label must be one of the valid labels" (``nothing``
 # excepted: ticking no box and calling it nothing is an answer). It flags, never
 # rejects: a file's row (csv, jsonl, mturk) is kept with passed_quality_checks =
-# false and this reason; the web survey refuses the answer with a 422 instead.
-CANONICAL_OUTSIDE_VALID = "canonical label not among the valid labels"
+# false and this reason (schemas/quality_policy.CANONICAL_OUTSIDE_VALID); the web
+# survey refuses the answer with a 422 instead. The quality policy ``paper`` keeps
+# such an answer, ``strict`` drops it (queries/_quality.sql).
 _CANONICAL_OUTSIDE_SQL = (
     f"canonical_label IS NOT NULL AND canonical_label <> {_lit(NOTHING)}"
     " AND NOT list_contains(labels, canonical_label)"
@@ -172,6 +178,8 @@ def _parameters(vocabulary: list[str], default_source: str | None) -> dict[str, 
     return {
         "vocab": vocabulary,
         "canonical_outside_reason": CANONICAL_OUTSIDE_VALID,
+        "over_cap_reason": OVER_CAP,
+        "cap": SURVEYS_PER_PARTICIPANT,
         "default_source": default_source,
         "true_words": list(TRUE_WORDS),
         "false_words": list(FALSE_WORDS),

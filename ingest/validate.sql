@@ -4,7 +4,7 @@
 -- `normalised`, pmap (participant_raw, psource, pid). Each `-- step: NAME`
 -- starts one statement. Parameters: $vocab (label ids), $default_source,
 -- $true_words, $false_words, $dup_name (what a duplicate id is called),
--- $batch_id, $canonical_outside_reason. {rule_fields} / {rule_reasons}: the CASE arms built from
+-- $batch_id, $canonical_outside_reason, $over_cap_reason, $cap. {rule_fields} / {rule_reasons}: the CASE arms built from
 -- validate.RULES (enum values written in as lists from schemas/, which runs
 -- faster than list parameters); {raw_json}: the rejected row as JSON.
 
@@ -128,17 +128,36 @@ SELECT jp.*, d.response_id,
 FROM jp LEFT JOIN d USING (line);
 
 -- step: responses
--- {canonical_outside}: validate.py's quality flag (the canonical label not among
--- the valid labels); it keeps the row, failing its quality checks with the reason.
+-- Two quality flags keep the row, failing its quality checks with the reason:
+-- {canonical_outside}, validate.py's (the canonical label not among the valid
+-- labels), and the paper's cap (Sec. IV-C: a participant's answers after their
+-- $cap th, counting the lake's earlier answers first, then this batch's by
+-- submitted_at and line; in_the_wild answers are no surveys and do not count).
+WITH kept AS (
+  SELECT * FROM v WHERE final_reason IS NULL
+),
+earlier AS (
+  SELECT participant_id, count(*) AS answers FROM existing
+  WHERE source <> 'in_the_wild' GROUP BY participant_id
+),
+numbered AS (
+  SELECT kept.*,
+    CASE WHEN kept.source <> 'in_the_wild' THEN coalesce(earlier.answers, 0)
+      + row_number() OVER (PARTITION BY kept.pid, kept.source = 'in_the_wild'
+                           ORDER BY kept.submitted, kept.line) END AS answer_number
+  FROM kept LEFT JOIN earlier ON earlier.participant_id = kept.pid
+)
 SELECT response_id, episode_id, pid AS participant_id, source, freeform,
   canonical_label, list_sort(labels) AS valid_labels,
   submitted AS submitted_at, work_time AS work_time_s,
-  passed AND NOT coalesce({canonical_outside}, false) AS passed_quality_checks,
+  passed AND NOT coalesce({canonical_outside}, false)
+    AND coalesce(answer_number <= $cap, true) AS passed_quality_checks,
   nullif(concat_ws('; ', quality_reason,
-    CASE WHEN {canonical_outside} THEN $canonical_outside_reason END), '') AS quality_reason,
+    CASE WHEN {canonical_outside} THEN $canonical_outside_reason END,
+    CASE WHEN answer_number > $cap THEN $over_cap_reason END), '') AS quality_reason,
   crowd_version,
   $batch_id AS batch_id
-FROM v WHERE final_reason IS NULL ORDER BY line;
+FROM numbered ORDER BY line;
 
 -- step: response_labels
 SELECT response_id, unnest(labels) AS label FROM v

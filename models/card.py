@@ -93,9 +93,23 @@ def describe_protocol(protocol: dict) -> str:
     )
 
 
+def _fold_macro(entry: dict) -> str:
+    """The per-fold macro-average AUROC, mean ± sd over folds ("-" for older metrics)."""
+    folds = entry.get("fold_macro")
+    if not folds or folds.get("auroc") is None:
+        return "-"
+    return f"{folds['auroc']:.2f} ± {folds['auroc_sd']:.2f}"
+
+
+def _sets(values) -> str:
+    return " / ".join(values)
+
+
 def protocol_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
-    """Fig. 9's macro AUROC [95% CI] under each named protocol, and effects minus actions."""
-    header = ["protocol", "as run", *(f"{s} [95% CI]" for s in SETS), "effects - actions [95% CI]"]
+    """Fig. 9's macro AUROC [95% CI] under each named protocol, effects minus actions, and
+    the per-fold macro-average AUROC (mean ± sd over the folds)."""
+    header = ["protocol", "as run", *(f"{s} [95% CI]" for s in SETS), "effects - actions [95% CI]",
+              "per-fold macro: " + _sets(SETS)]  # fmt: skip
     rows = []
     for name, block in protocol_blocks(metrics):
         cells = []
@@ -105,10 +119,55 @@ def protocol_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
         d = block["effects_minus_actions"]
         lo, hi = d["ci95"]
         diff = f"{d['macro_auroc_difference']:+.2f} [{lo:+.2f}, {hi:+.2f}]"
-        rows.append([name, describe_protocol(block["protocol"]), *cells, diff])
+        folds = _sets(_fold_macro(block[s]) for s in SETS)
+        rows.append([name, describe_protocol(block["protocol"]), *cells, diff, folds])
     paper = [f"{_fmt(PAPER_MACRO_AUROC[s])}" for s in SETS]
-    rows.append(["paper (Fig. 9)", "standardised inputs, gamma 2, C 1, 4 folds", *paper, "+0.22"])
+    rows.append(["paper (Fig. 9)", "standardised inputs, gamma 2, C 1, 4 folds", *paper, "+0.22",
+                 "-"])  # fmt: skip
     return header, rows
+
+
+def policy_rows(info: dict, metrics: dict) -> tuple[list[str], list[list[str]]]:
+    """The headline numbers under each quality policy: Fig. 9's macro AUROC (pooled and per
+    fold, both protocols) and Table III (SVM, the share of nothing, the most frequent class).
+
+    The model's own policy first; the other from metrics.json's other_quality_policy.
+    Models trained before the policies were named used today's ``strict``.
+    """
+    header = ["quality policy", "responses", "Fig. 9 macro AUROC, paper's protocol: " + _sets(SETS),
+              "per-fold macro, paper's protocol", "primary protocol (grouped folds)",
+              "per-fold macro, primary", "Table III SVM accuracy (primary)",
+              "Table III share of nothing", "Table III most frequent class"]  # fmt: skip
+    policy = info.get("quality_policy", "strict")
+    blocks = [(f"{policy} (this model)", info["lake"]["training_rows"], metrics)]
+    other = metrics.get("other_quality_policy")
+    if other:
+        blocks.append((other["quality_policy"], other["training_rows"], other))
+    rows = []
+    for name, n, block in blocks:
+        if "error" in block:
+            rows.append([name, str(n), f"not evaluated: {block['error']}", *["-"] * 6])
+            continue
+        paper, primary = block["paper_protocol"]["valid_labels"], block["valid_labels"]
+        canonical = block["canonical"]
+        rows.append([
+            name,
+            str(n) + (" (the same rows)" if block.get("same_rows") else ""),
+            _sets(f"{paper[s]['macro_auroc']:.2f}" for s in SETS),
+            _sets(_fold_macro(paper[s]) for s in SETS),
+            _sets(f"{primary[s]['macro_auroc']:.2f}" for s in SETS),
+            _sets(_fold_macro(primary[s]) for s in SETS),
+            _sets(f"{canonical[s]['svm']:.2f}" for s in SETS),
+            f"{canonical['effects']['nothing_share']:.2f}",
+            f"{canonical['effects']['most_common']:.2f}",
+        ])  # fmt: skip
+    rows.append(["paper", "448", _sets(_fmt(PAPER_MACRO_AUROC[s]) for s in SETS), "-", "-", "-",
+                 _sets(_fmt(PAPER_CANONICAL["svm"][s]) for s in SETS), "0.33", "0.33"])  # fmt: skip
+    return header, rows
+
+
+def policy_table(info: dict, metrics: dict) -> str:
+    return md_table(*policy_rows(info, metrics))
 
 
 def canonical_table(metrics: dict) -> str:
@@ -246,6 +305,14 @@ the per-fold AUROCs; permutation p-value), the paper's protocol in brackets.
 Out-of-fold accuracy, grouped folds; the paper's value in brackets.
 
 {canonical_table(metrics)}
+
+## Under each quality policy
+Trained on the answers quality policy `{info.get("quality_policy", "strict")}` keeps
+(`paper`: Sec. IV-C's checks, the source's flags and the 10-answer cap; `strict`: also
+drops an answer whose canonical label is not among its ticked labels). The other
+policy's numbers come from the same labels and folds, without p-values.
+
+{policy_table(info, metrics)}
 
 ## Limits
 - The model knows only the objects, actions and effects of this lake; an action far

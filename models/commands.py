@@ -11,7 +11,14 @@ import json
 import os
 from pathlib import Path
 
-from affordlake.cli_args import add_format, add_lake, add_summary, print_summary
+from affordlake.cli_args import (
+    add_format,
+    add_lake,
+    add_quality_policy,
+    add_summary,
+    print_summary,
+)
+from affordlake.schemas.quality_policy import DEFAULT_QUALITY_POLICY, QUALITY_POLICIES
 
 PREDICT_FORMATS = ("table", "json")
 
@@ -50,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="train on the episodes of this action primitive only (line, poke, sweep, grasp or"
         " a registered one), its parameters as the action features (default: the lake's one"
         " type; a lake of several needs it)",
+    )
+    add_quality_policy(
+        p,
+        QUALITY_POLICIES,
+        DEFAULT_QUALITY_POLICY,
+        "the answers trained on (the other policy's Fig. 9 and Table III go in metrics.json too)",
     )
     add_summary(p)
     p.set_defaults(func=_train)
@@ -146,6 +159,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="folder for the HTML and Markdown"
     )
+    add_quality_policy(
+        p,
+        QUALITY_POLICIES,
+        None,
+        "the answers the lake's tables and Figs. 5-8 count (default: the model's policy)",
+    )
     p.set_defaults(func=_report)
 
 
@@ -158,6 +177,7 @@ def _train(args: argparse.Namespace) -> int:
         seed=args.seed,
         n_permutations=N_PERMUTATIONS if args.permutations is None else args.permutations,
         action_type=args.action_type,
+        quality_policy=args.quality_policy,
     )
     result = train(args.lake, args.out, params, progress=not args.quiet)
     m = result.metrics
@@ -166,6 +186,7 @@ def _train(args: argparse.Namespace) -> int:
         "labels": result.info["labels"],
         "training_rows": result.info["lake"]["training_rows"],
         "action_frame": result.info["action_frame"],
+        "quality_policy": result.info["quality_policy"],
         "macro_auroc": {
             name: {s: block[s]["macro_auroc"] for s in ("actions", "effects", "combined")}
             for name, block in protocol_blocks(m)
@@ -235,7 +256,7 @@ def _select(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from affordlake.models.report import write_report
 
-    html, md = write_report(args.lake, args.model, args.out)
+    html, md = write_report(args.lake, args.model, args.out, args.quality_policy)
     print(f"report: {html}")
     print(f"markdown: {md}")
     return 0

@@ -29,6 +29,7 @@ from affordlake.schemas.action_frame import (
 )
 from affordlake.schemas.action_types import LINE, check_action_type
 from affordlake.schemas.primitives import Line, primitive
+from affordlake.schemas.quality_policy import DEFAULT_QUALITY_POLICY
 
 ACTION_FEATURES = Line.FEATURES  # the paper's (Table III)
 EFFECT_FEATURES = ("e_dx", "e_dy", "e_dz", "e_qx", "e_qy", "e_qz", "e_qw")
@@ -93,9 +94,13 @@ class TrainingData:
 
 
 def load_training(
-    lake: Path | str, source: str = "any", action_type: str | None = None
+    lake: Path | str,
+    source: str = "any",
+    action_type: str | None = None,
+    quality_policy: str = DEFAULT_QUALITY_POLICY,
 ) -> TrainingData:
-    """The ``training_set`` query's rows (passed quality checks only) of one action type.
+    """The ``training_set`` query's rows of one action type: the answers ``quality_policy``
+    keeps (schemas/quality_policy.py).
 
     ``action_type`` None: the one type of the labelled episodes (a lake of
     several types is refused: each type is its own model).
@@ -103,7 +108,11 @@ def load_training(
 
     labelled = "episode_id IN (SELECT episode_id FROM responses)"
     action_type = _one_action_type(lake, labelled, action_type)
-    table = run_query(lake, "training_set", {"source": source, "action_type": action_type})
+    table = run_query(
+        lake,
+        "training_set",
+        {"source": source, "action_type": action_type, "quality_policy": quality_policy},
+    )
     data = training_from_table(table, where=str(lake), action_type=action_type)
     frames = action_frames(lake, f"{labelled} AND action_type = $t", {"t": action_type})
     frame = single_action_frame(frames, f"{lake}: training_set")

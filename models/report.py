@@ -23,6 +23,7 @@ from affordlake.models.card import (
     SIMULATED_BANNER,
     canonical_rows,
     md_table,
+    policy_rows,
     protocol_rows,
     selection_line,
     valid_rows,
@@ -31,6 +32,7 @@ from affordlake.models.figures import roc_figure
 from affordlake.models.predict import check_vocabulary, load_model
 from affordlake.queries.plots import write_plots
 from affordlake.queries.runner import run_query, run_sql
+from affordlake.schemas.quality_policy import STRICT, check_quality_policy
 from affordlake.sim_logger.reader import read_episode
 from affordlake.survey.image_cues import image_cues
 from affordlake.tables import lake_state, read_table
@@ -54,12 +56,18 @@ FIGURES = (
     ("fig9_roc_paper_protocol", "Fig. 9, the paper's protocol (standardised, ungrouped folds)"),
     ("fig9_roc", "Fig. 9, primary protocol (standardised, folds grouped by episode)"),
 )
+FIG9_CURVES = (
+    "Black: the macro average of the labels' pooled out-of-fold curves; purple dash-dot:"
+    " the per-fold macro average (the paper's 'k-fold macro-average curves': per fold the"
+    " labels' curves averaged on one FPR grid, then the folds), ± 1 sd over folds shaded."
+)
 PAPER_NOTES = {
     "label_frequencies": "Paper: 57% of responses gave at most one valid label.",
     "cp_matrix": "Paper (Fig. 7): 93% of the responses that list knock also list touch,"
     " P(touch | knock) = 0.93; in this project's notation CP(a, b) = P(a | b) that is"
     " CP(touch, knock), the cell a = touch, b = knock.",
-    "fig9_roc_paper_protocol": "Paper: macro AUROC effects 0.87, actions 0.65.",
+    "fig9_roc_paper_protocol": "Paper: macro AUROC effects 0.87, actions 0.65. " + FIG9_CURVES,
+    "fig9_roc": FIG9_CURVES,
 }
 # The paper's figures for the dataset fidelity table (Table III's "most common").
 PAPER_OUTCOMES = {"nothing_share": "0.33"}
@@ -83,13 +91,14 @@ SIMULATED_LIMITS = (
 )
 
 
-def _dataset_rows(lake: Lake, info: dict) -> tuple[list[str], list[list[str]]]:
+def _dataset_rows(lake: Lake, info: dict, policy: str) -> tuple[list[str], list[list[str]]]:
 
     per_object = run_sql(
         lake.root,
         "SELECT e.object_id, count(DISTINCT e.episode_id) AS episodes, count(r.response_id)"
-        " AS responses FROM episodes e LEFT JOIN responses r ON r.episode_id = e.episode_id"
-        " AND r.passed_quality_checks GROUP BY e.object_id ORDER BY e.object_id",
+        " AS responses FROM episodes e LEFT JOIN judged_responses($policy) r"
+        " ON r.episode_id = e.episode_id AND r.passes GROUP BY e.object_id ORDER BY e.object_id",
+        {"policy": policy},
     ).to_pylist()
     rows = [[r["object_id"], str(r["episodes"]), str(r["responses"])] for r in per_object]
     rows.append(
@@ -99,13 +108,27 @@ def _dataset_rows(lake: Lake, info: dict) -> tuple[list[str], list[list[str]]]:
             str(info["lake"]["training_rows"]),
         ]
     )
-    return ["object", "episodes", "responses (passed checks)"], rows
+    return ["object", "episodes", f"responses (passed, policy {policy})"], rows
 
 
-def _table_ii_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
+def _quality_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
+    """The quality_checks query: what each policy keeps and which rule drops the rest."""
+    rows = [
+        [
+            r["policy"],
+            r["rule"],
+            str(r["answers"]),
+            "-" if r["share"] is None else f"{r['share']:.3f}",
+        ]
+        for r in run_query(lake, "quality_checks").to_pylist()
+    ]
+    return ["quality policy", "kept, or dropped by", "answers", "share"], rows
+
+
+def _table_ii_rows(lake: Lake, policy: str) -> tuple[list[str], list[list[str]]]:
 
     rows = []
-    for r in run_query(lake, "participant_stats").to_pylist():
+    for r in run_query(lake, "participant_stats", {"quality_policy": policy}).to_pylist():
         key = (r["metric"], r["value"])
         if key == ("total", "all"):
             ours = f"{r['responses']} responses, {r['participants']} participants"
@@ -115,7 +138,7 @@ def _table_ii_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
     return ["metric", "value", "this lake", "paper"], rows
 
 
-def _fidelity_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
+def _fidelity_rows(lake: Lake, policy: str) -> tuple[list[str], list[list[str]]]:
     """The episode_outcomes query, per object and overall, beside the paper where it has a figure."""
 
     def share(v) -> str:
@@ -126,7 +149,7 @@ def _fidelity_rows(lake: Lake) -> tuple[list[str], list[list[str]]]:
               "answers", "canonical nothing (paper)", "canonical miss"]  # fmt: skip
     visible = _visible_shares(lake)
     rows = []
-    for r in run_query(lake, "episode_outcomes").to_pylist():
+    for r in run_query(lake, "episode_outcomes", {"quality_policy": policy}).to_pylist():
         paper = PAPER_OUTCOMES["nothing_share"] if r["object_id"] == "all" else "-"
         two, five = visible.get((r["action_frame"], r["action_type"], r["object_id"]), (None,) * 2)
         bound = f" ({VISIBLE_BOUND})" if r["object_id"] == "all" else ""
@@ -179,11 +202,12 @@ def _visible_shares(lake: Lake) -> dict[tuple[str, str, str], tuple[float, float
     }
 
 
-def _figures(lake: Lake, metrics: dict, folder: Path) -> dict[str, Path]:
+def _figures(lake: Lake, metrics: dict, folder: Path, policy: str) -> dict[str, Path]:
     """Every figure as PNG in ``folder``: Figs. 5-8 from the queries, Fig. 9 from the metrics."""
     import matplotlib.pyplot as plt
 
-    paths = {p.stem: p for p in write_plots(lake, "all", folder) if p.suffix == ".png"}
+    written = write_plots(lake, "all", folder, {"quality_policy": policy})
+    paths = {p.stem: p for p in written if p.suffix == ".png"}
     for stem, valid, title in (
         (
             "fig9_roc",
@@ -226,6 +250,19 @@ figure img { max-width: 100%; border: 1px solid #ddd; }
 
 
 SECTION_NOTES = {
+    "Quality checks": "Which answers count (schemas/quality_policy.py). The paper (Sec. V-A)"
+    " discards 'responses that failed the quality checks described in Section IV-C': US"
+    " workers with an 85%+ MTurk approval rating (the platform's qualifications, applied"
+    " before a worker sees a task; here the source's own flags stand for them) and 'a"
+    " maximum of 10 surveys' per participant (ingest flags the answers after the 10th)."
+    " Policy paper applies exactly those; strict also drops an answer whose canonical"
+    " label is not among its ticked labels, a rule of this project, not of the paper.",
+    "Headline numbers under each quality policy": "Fig. 9 macro AUROC (feature sets"
+    " actions / effects / combined; pooled, and per fold mean ± sd) and Table III (out-of-fold"
+    " accuracy of the multiclass SVM, primary protocol; baselines from the evaluated answers)"
+    " for the answers each policy keeps, on the same modelled and canonical labels. The"
+    " other policy's row is computed at train time without p-values. Every other number"
+    " in this report uses the policy named in the provenance line.",
     "Dataset fidelity": "What the episodes did to the objects (query episode_outcomes),"
     " per object and overall. The paper gives no contact shares; Sec. IV-A chose the"
     " volumes so the robot 'will often touch the object by the end of the action'. Its"
@@ -238,8 +275,10 @@ SECTION_NOTES = {
     " every answer on the others is 'nothing' and none 'miss').",
     "Valid-label prediction (Fig. 9) under each protocol": "Macro AUROC (mean over the"
     " modelled labels of the pooled out-of-fold AUROC) with a 95% interval from 1,000"
-    " bootstrap resamples of episodes; the last column is effects minus actions with its"
-    " paired interval. The paper's protocol is Sec. V-C as written: inputs scaled to mean"
+    " bootstrap resamples of episodes; then effects minus actions with its paired"
+    " interval; the last column is the paper's 'k-fold macro-average': per fold, the"
+    " mean over labels of the fold's AUROC (its curve: the labels' fold ROC curves"
+    " averaged on a common FPR grid), mean ± sd over the 4 folds. The paper's protocol is Sec. V-C as written: inputs scaled to mean"
     " 0 and variance 1 (fitted on the training folds), RBF gamma = 2, C = 1, 4 stratified"
     " folds over answers. The primary protocol groups the folds by episode: an episode's"
     " several answers share one feature vector, so ungrouped folds put a test answer's"
@@ -304,27 +343,39 @@ class _Page:
 
 
 def write_report(
-    lake_root: Path | str, model_dir: Path | str, out: Path | str
+    lake_root: Path | str,
+    model_dir: Path | str,
+    out: Path | str,
+    quality_policy: str | None = None,
 ) -> tuple[Path, Path]:
-    """Write ``out/report.html`` and ``out/report.md`` (with ``out/figures/``); return both paths."""
+    """Write ``out/report.html`` and ``out/report.md`` (with ``out/figures/``); return both paths.
+
+    ``quality_policy``: the answers the lake's tables and Figs. 5-8 count (None: the
+    model's; its Fig. 9 and Table III are always the model's, the other policy's
+    headline beside them).
+    """
 
     lake = Lake.of(lake_root)
     model = load_model(model_dir)
     check_vocabulary(model, lake.root)
     metrics = _read_metrics(Path(model_dir) / "metrics.json")
+    trained_policy = model.info.get("quality_policy", STRICT)  # before issue 27: strict only
+    policy = check_quality_policy(quality_policy or trained_policy)
     out = Path(out)
     state = lake_state(lake)
     sources = sorted(set(read_table(lake, "responses", ["source"]).column("source").to_pylist()))
     simulated = "simulated" in sources
     sections = [
-        ("Dataset", _dataset_rows(lake, model.info)),
-        ("Dataset fidelity", _fidelity_rows(lake)),
-        ("Participants (Table II)", _table_ii_rows(lake)),
+        ("Dataset", _dataset_rows(lake, model.info, policy)),
+        ("Quality checks", _quality_rows(lake)),
+        ("Dataset fidelity", _fidelity_rows(lake, policy)),
+        ("Participants (Table II)", _table_ii_rows(lake, policy)),
+        ("Headline numbers under each quality policy", policy_rows(model.info, metrics)),
         ("Valid-label prediction (Fig. 9) under each protocol", protocol_rows(metrics)),
         ("Valid-label prediction per label (primary protocol)", valid_rows(metrics)),
         ("Canonical-label prediction (Table III, accuracy)", canonical_rows(metrics)),
     ]
-    pngs = _write_figures(lake, metrics, out / "figures")
+    pngs = _write_figures(lake, metrics, out / "figures", policy)
     page = _Page("affordlake results report")
     if simulated:
         page.banner(SIMULATED_BANNER, "simulated-banner", bold=True)
@@ -332,7 +383,7 @@ def write_report(
         page.banner(
             "The lake has changed since the model was trained: retrain for current numbers."
         )
-    page.paragraph(_provenance(lake, state, model, sources))
+    page.paragraph(_provenance(lake, state, model, sources, policy))
     for title, (header, rows) in sections:
         page.heading(title)
         if title in SECTION_NOTES:
@@ -354,24 +405,28 @@ def _read_metrics(path: Path) -> dict:
         raise AffordlakeError(f"{path}: cannot read ({exc})") from None
 
 
-def _provenance(lake: Lake, state, model, sources: list[str]) -> str:
-    """Which lake state and which model the numbers come from."""
+def _provenance(lake: Lake, state, model, sources: list[str], policy: str) -> str:
+    """Which lake state, which model and which quality policy the numbers come from."""
     info = model.info
+    trained = info.get("quality_policy", STRICT)
     text = (
         f"Lake {lake.root} at {state.describe()};"
         f" model trained at snapshot {model.lake_state.snapshot_id} on {info['lake']['training_rows']}"
         f" responses to {info.get('action_type', 'line')} episodes (rows sha256 {info['lake']['training_rows_sha256'][:16]}...), seed {info['seed']}."
         f" Label sources: {', '.join(sources) or 'none'}."
+        f" Quality policy: Fig. 9, Table III and the per-label tables use the model's, {trained};"
+        f" the dataset, fidelity and participant tables and Figs. 5-8 use {policy};"
+        " the headline table shows both."
     )
     chosen = selection_line(info)
     return f"{text} {chosen}" if chosen else text
 
 
-def _write_figures(lake: Lake, metrics: dict, folder: Path) -> dict[str, bytes]:
+def _write_figures(lake: Lake, metrics: dict, folder: Path, policy: str) -> dict[str, bytes]:
     """The report's figures as PNG files in ``folder``; their bytes, for the HTML page."""
     pngs = {}
     with tempfile.TemporaryDirectory() as tmp:
-        figs = _figures(lake, metrics, Path(tmp))
+        figs = _figures(lake, metrics, Path(tmp), policy)
         folder.mkdir(parents=True, exist_ok=True)
         for stem, path in figs.items():
             pngs[stem] = path.read_bytes()

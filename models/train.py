@@ -50,6 +50,7 @@ from affordlake.models.validation import (
     make_splits,
 )
 from affordlake.progress import Bar, progress_bar
+from affordlake.schemas.quality_policy import DEFAULT_QUALITY_POLICY, QUALITY_POLICIES
 from affordlake.survey.selection_record import selection_counts
 from affordlake.tables import lake_state, read_table
 
@@ -72,6 +73,9 @@ class TrainParams:
     variants: bool = True  # also run the variant protocols (raw units, tuned gamma)
     bootstrap: int = BOOTSTRAP_RESAMPLES  # episode resamples per 95% interval
     source: str = "any"  # training_set's source filter
+    # which answers pass (schemas/quality_policy.py); the other policy's headline is in
+    # metrics.json's other_quality_policy
+    quality_policy: str = DEFAULT_QUALITY_POLICY
     action_type: str | None = None  # the primitive trained on (None: the lake's only one)
     n_jobs: int = 2  # worker processes (results do not depend on it)
     svm: SVMParams = field(default_factory=SVMParams)
@@ -388,20 +392,44 @@ class TrainResult:
         lines = [
             f"trained {len(self.info['labels'])} labels on {self.info['lake']['training_rows']}"
             f" responses of {self.info['action_type']} episodes ({self.info['action_frame']}"
-            f" action frame) -> {self.out}",
-            "macro AUROC [95% CI, episodes bootstrapped]; paper: effects 0.87, actions 0.65",
+            f" action frame, quality policy {self.info['quality_policy']}) -> {self.out}",
+            "macro AUROC [95% CI, episodes bootstrapped]; per-fold macro mean ± sd;"
+            " paper: effects 0.87, actions 0.65",
         ]
         for title, block in protocol_blocks(self.metrics):
             lines.append(f"  {title}:")
             for name in FEATURE_SETS:
                 lo, hi = block[name]["macro_auroc_ci95"]
-                lines.append(f"    {name:8s} {block[name]['macro_auroc']:.3f} [{lo:.3f}, {hi:.3f}]")
+                folds = block[name]["fold_macro"]
+                lines.append(
+                    f"    {name:8s} {block[name]['macro_auroc']:.3f} [{lo:.3f}, {hi:.3f}]"
+                    f"  folds {folds['auroc']:.3f} ± {folds['auroc_sd']:.3f}"
+                )
             d = block["effects_minus_actions"]
             lo, hi = d["ci95"]
             lines.append(
                 f"    effects - actions {d['macro_auroc_difference']:+.3f} [{lo:+.3f}, {hi:+.3f}]"
             )
+        other = self.metrics.get("other_quality_policy")
+        if other:
+            lines.append(f"quality policy {other['quality_policy']}: {other_line(other)}")
         return "\n".join(lines)
+
+
+def other_line(other: dict) -> str:
+    """The other quality policy's headline in one line (train's summary)."""
+    if "error" in other:
+        return f"{other['training_rows']} responses; not evaluated ({other['error']})"
+    macro = {
+        s: other["paper_protocol"]["valid_labels"][s]["macro_auroc"] for s in ("actions", "effects")
+    }
+    svm = other["canonical"]["effects"]["svm"]
+    return (
+        f"{other['training_rows']} responses"
+        + (" (the same rows)" if other["same_rows"] else "")
+        + f"; paper's protocol macro AUROC effects {macro['effects']:.3f},"
+        f" actions {macro['actions']:.3f}; Table III SVM (effects) {svm:.3f}"
+    )
 
 
 def train(
@@ -418,13 +446,20 @@ def train(
     params = params or TrainParams()
     lake = Lake.of(lake_root)
     state = lake_state(lake)
-    data = load_training(lake, params.source, params.action_type)
+    data = load_training(lake, params.source, params.action_type, params.quality_policy)
     check_size(data, params.n_splits)
     labels = top_labels(data, params.labels, params.n_splits)
     canonical = top_canonical(data, params.labels, params.n_splits)
+    other = other_policy(lake, data, params)
     steps = evaluation_steps(labels, params) + 1
+    if other.get("params"):
+        steps += evaluation_steps(labels, other["params"])
     with progress_bar("training", steps, progress) as bar:
         metrics, thresholds = evaluate(data, labels, canonical, params, bar)
+        metrics = {"quality_policy": params.quality_policy, **metrics}
+        metrics["other_quality_policy"] = other_policy_metrics(
+            other, metrics, labels, canonical, bar
+        )
         valid, canon = fit_final(data, labels, canonical, params)
         bar.advance()
     info = {
@@ -444,8 +479,13 @@ def train(
             "training_episodes": len(set(data.episode_ids)),
             "training_rows_sha256": data.rows_sha256(),
             "query": "training_set",
-            "query_params": {"source": params.source, "action_type": data.action_type},
+            "query_params": {
+                "source": params.source,
+                "action_type": data.action_type,
+                "quality_policy": params.quality_policy,
+            },
         },
+        "quality_policy": params.quality_policy,
         "label_sources": sorted(set(_sources(lake))),
         "answer_selection": _answer_selection(lake, data),
         "params": params.to_json(),
@@ -480,6 +520,52 @@ def train(
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return TrainResult(out=out, metrics=metrics, info=info)
+
+
+def other_policy(lake: Lake, data: TrainingData, params: TrainParams) -> dict:
+    """The training rows under the quality policy ``params`` does not use, to report the
+    headline numbers under both (``params``: the light run for them; None when the rows
+    are the same and the main run's numbers hold)."""
+    name = next(p for p in QUALITY_POLICIES if p != params.quality_policy)
+    rows = load_training(lake, params.source, data.action_type, name)
+    entry = {
+        "quality_policy": name,
+        "data": rows,
+        "same_rows": rows.rows_sha256() == data.rows_sha256(),
+        "params": None,
+    }
+    if not entry["same_rows"]:
+        # the headline only: no permutation p-values, no variant protocols
+        entry["params"] = replace(params, quality_policy=name, n_permutations=0, variants=False)
+    return entry
+
+
+def other_policy_metrics(
+    other: dict, metrics: dict, labels: list[str], canonical: list[str], bar: Bar
+) -> dict:
+    """metrics.json's ``other_quality_policy``: Fig. 9 and Table III under the other policy,
+    on the same modelled and canonical labels (both protocols; intervals, no p-values)."""
+    data: TrainingData = other["data"]
+    out = {
+        "quality_policy": other["quality_policy"],
+        "training_rows": data.n_rows,
+        "training_episodes": len(set(data.episode_ids)),
+        "same_rows": other["same_rows"],
+    }
+    if other["same_rows"]:
+        blocks = metrics
+    else:
+        try:
+            check_size(data, other["params"].n_splits)
+            blocks, _ = evaluate(data, labels, canonical, other["params"], bar)
+        except (AffordlakeError, ValueError) as exc:
+            return {**out, "error": str(exc)}
+    return {
+        **out,
+        "valid_labels": blocks["valid_labels"],
+        "canonical": blocks["canonical"],
+        "paper_protocol": blocks["paper_protocol"],
+    }
 
 
 def _estimator_name(data: TrainingData, params: TrainParams) -> str:

@@ -54,6 +54,9 @@ class LabelCV:
     tpr: np.ndarray
     threshold: float  # decision value at the ROC's Youden point (max tpr - fpr)
     estimators: list  # the per-fold fitted clones (to inspect what each saw)
+    # (n_splits, len(MACRO_GRID)): each test fold's ROC on the grid, NaN where the fold
+    # holds one class only (what macro_roc's per-fold macro average is made of)
+    fold_tpr: np.ndarray | None = None
 
     def to_json(self, digits: int = 6) -> dict:
         folds = np.array(self.fold_auroc, float)
@@ -82,13 +85,16 @@ def label_cv(
     """Fit a clone per fold on its training rows; score its test rows."""
     distinct = distinct_rows(estimator, X, collapse)
     scores = np.full(len(y), np.nan)
-    fold_auroc, fitted = [], []
+    fold_auroc, fold_tpr, fitted = [], [], []
     for train, test in splits:
         model = fit_rows(clone(estimator), X, y, train, distinct)
         scores[test] = apply_rows(model, "decision_function", X, test, distinct)
         fitted.append(model)
         both = len(np.unique(y[test])) == 2
         fold_auroc.append(roc_auc_score(y[test], scores[test]) if both else np.nan)
+        fold_tpr.append(
+            grid_roc(y[test], scores[test]) if both else np.full(len(MACRO_GRID), np.nan)
+        )
     fpr, tpr, thresholds = roc_curve(y, scores)
     best = int(np.argmax(tpr - fpr))
     threshold = float(thresholds[best]) if np.isfinite(thresholds[best]) else float(scores.max())
@@ -100,7 +106,17 @@ def label_cv(
         tpr=tpr,
         threshold=threshold,
         estimators=fitted,
+        fold_tpr=np.array(fold_tpr),
     )
+
+
+def grid_roc(y: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """One ROC curve's true positive rate on MACRO_GRID (0 at fpr 0, as sklearn's example
+    of averaged k-fold curves), so curves of different folds and labels can be averaged."""
+    fpr, tpr, _ = roc_curve(y, scores)
+    on_grid = np.interp(MACRO_GRID, fpr, tpr)
+    on_grid[0] = 0.0
+    return on_grid
 
 
 def permutation_p(
@@ -157,7 +173,9 @@ def _fold_mean_auroc(estimator, X, y, splits: Splits, distinct: DistinctRows) ->
 
 
 def macro_roc(results: dict[str, LabelCV], digits: int = 6) -> dict:
-    """The labels' mean AUROC (the paper's 'mean across all labels') and mean ROC curve."""
+    """The labels' mean AUROC (the paper's 'mean across all labels') and mean ROC curve,
+    both from each label's pooled out-of-fold scores; and ``fold_macro``, the paper's
+    "k-fold macro-average curves" (Fig. 9) as :func:`fold_macro_roc` computes them."""
     tprs = [np.interp(MACRO_GRID, r.fpr, r.tpr) for r in results.values()]
     mean_tpr = np.mean(tprs, axis=0) if tprs else MACRO_GRID
     if tprs:
@@ -168,6 +186,42 @@ def macro_roc(results: dict[str, LabelCV], digits: int = 6) -> dict:
             "fpr": [round(float(v), digits) for v in MACRO_GRID],
             "tpr": [round(float(v), digits) for v in mean_tpr],
         },
+        "fold_macro": fold_macro_roc(results, digits),
+    }
+
+
+def fold_macro_roc(results: dict[str, LabelCV], digits: int = 6) -> dict:
+    """Per fold, the labels' mean ROC curve (on MACRO_GRID) and mean AUROC; then the mean
+    and sd of those over the folds.
+
+    Fold k of every label is the k-th test fold of that label's own split (the
+    folds are stratified per label, so fold k holds different answers for two
+    labels). A fold with one class of a label leaves that label out of the
+    fold's mean. Averaging is linear, so the mean curve is also the labels' mean
+    of each label's fold-mean curve; the sd across folds is what the pairing adds.
+    """
+    if not results:
+        return {"fpr": [], "tpr": [], "tpr_sd": [], "fold_auroc": [], "auroc": None,
+                "auroc_sd": None}  # fmt: skip
+    curves = np.stack([r.fold_tpr for r in results.values()])  # (labels, folds, grid)
+    aurocs = np.array([r.fold_auroc for r in results.values()], float)  # (labels, folds)
+    with np.errstate(invalid="ignore"):
+        per_fold_curve = np.nanmean(curves, axis=0)  # (folds, grid)
+        per_fold_auroc = np.nanmean(aurocs, axis=0)  # (folds,)
+    n = len(per_fold_auroc)
+
+    def r(values) -> list[float]:
+        return [round(float(v), digits) for v in values]
+
+    return {
+        "fpr": r(MACRO_GRID),
+        "tpr": r(np.nanmean(per_fold_curve, axis=0)),
+        "tpr_sd": r(
+            np.nanstd(per_fold_curve, axis=0, ddof=1) if n > 1 else np.zeros(len(MACRO_GRID))
+        ),
+        "fold_auroc": r(per_fold_auroc),
+        "auroc": round(float(np.nanmean(per_fold_auroc)), digits),
+        "auroc_sd": round(float(np.nanstd(per_fold_auroc, ddof=1)), digits) if n > 1 else 0.0,
     }
 
 

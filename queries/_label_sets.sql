@@ -2,13 +2,14 @@
 --
 -- label_bits (view, over _label_rank.sql's label_rank): every label of the vocabulary with its bit, its rank in
 --   label_order (0 first); at most 127 labels, so a set fits a HUGEINT mask.
--- label_set_counts(min_labels, passed_only) (table macro): one row per distinct
+-- label_set_counts(min_labels, passed_only, policy) (table macro): one row per distinct
 --   label set among the counted responses, as a bitmask over label_bits, with
---   how many responses gave it (`mask`, `responses`). Counted: responses that
---   passed the quality checks (all of them when passed_only is false) whose
+--   how many responses gave it (`mask`, `responses`). Counted: responses the
+--   quality policy keeps (_quality.sql's judged_responses; all of them when
+--   passed_only is false) whose
 --   set has at least min_labels labels of the vocabulary; labels outside it
 --   are ignored.
--- label_pair_counts(min_labels, passed_only) (table macro): for every ordered
+-- label_pair_counts(min_labels, passed_only, policy) (table macro): for every ordered
 --   pair (a, b) of labels, n_ab = how many of those responses list both (the
 --   diagonal: how many list a), with a_bit and b_bit for ordering.
 --
@@ -27,11 +28,11 @@ SELECT
     END AS bit
 FROM label_rank;
 
-CREATE MACRO label_set_counts(min_labels, passed_only) AS TABLE
+CREATE MACRO label_set_counts(min_labels, passed_only, policy) AS TABLE
 WITH label_sets AS (
     SELECT valid_labels, count(*) AS responses
-    FROM responses
-    WHERE passed_quality_checks OR NOT passed_only
+    FROM judged_responses(policy)
+    WHERE passes OR NOT passed_only
     GROUP BY valid_labels
 ),
 set_labels AS (
@@ -49,7 +50,7 @@ FROM masks
 WHERE bit_count(mask) >= min_labels
 GROUP BY mask;
 
-CREATE MACRO label_pair_counts(min_labels, passed_only) AS TABLE
+CREATE MACRO label_pair_counts(min_labels, passed_only, policy) AS TABLE
 SELECT
     a.label_id AS a,
     b.label_id AS b,
@@ -58,6 +59,6 @@ SELECT
     coalesce(sum(mc.responses), 0)::BIGINT AS n_ab
 FROM label_bits AS a
 CROSS JOIN label_bits AS b
-LEFT JOIN label_set_counts(min_labels, passed_only) AS mc
+LEFT JOIN label_set_counts(min_labels, passed_only, policy) AS mc
     ON (mc.mask >> a.bit) & 1 = 1 AND (mc.mask >> b.bit) & 1 = 1
 GROUP BY a.label_id, b.label_id, a.bit, b.bit;

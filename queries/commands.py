@@ -9,9 +9,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from affordlake.cli_args import add_format, add_lake, required_lake
+from affordlake.cli_args import add_format, add_lake, add_quality_policy, required_lake
 from affordlake.errors import AffordlakeError
 from affordlake.queries.named_queries import FIGURES
+from affordlake.schemas.quality_policy import QUALITY_POLICIES
 
 
 def _param(text: str) -> tuple[str, str]:
@@ -21,8 +22,17 @@ def _param(text: str) -> tuple[str, str]:
     return key.strip(), value
 
 
-def _params(pairs: list[tuple[str, str]] | None) -> dict[str, str]:
-    return dict(pairs or [])
+def _params(args: argparse.Namespace) -> dict[str, str]:
+    """``--param`` pairs, and ``--quality-policy`` as the quality_policy parameter."""
+    params = dict(args.param or [])
+    if args.quality_policy is not None:
+        given = params.setdefault("quality_policy", args.quality_policy)
+        if given != args.quality_policy:
+            raise AffordlakeError(
+                f"--quality-policy {args.quality_policy} and --param quality_policy={given}:"
+                " give one"
+            )
+    return params
 
 
 def _add_params(p: argparse.ArgumentParser) -> None:
@@ -32,6 +42,9 @@ def _add_params(p: argparse.ArgumentParser) -> None:
         type=_param,
         metavar="KEY=VALUE",
         help="set a query parameter (repeatable)",
+    )
+    add_quality_policy(
+        p, QUALITY_POLICIES, None, "which answers the query counts (default the query's: paper)"
     )
 
 
@@ -133,7 +146,10 @@ def run_query_command(args: argparse.Namespace) -> int:
     from affordlake.queries.output import emit, to_wide
     from affordlake.queries.runner import run_query
 
-    table = run_query(required_lake(args), args.name, _params(args.param), con=_connection(args))
+    params = _params(args)
+    if "quality_policy" in params and not any(p.name == "quality_policy" for p in query.params):
+        raise AffordlakeError(f"query {args.name} has no quality policy (it counts no answers)")
+    table = run_query(required_lake(args), args.name, params, con=_connection(args))
     if args.wide:
         if not query.matrix_value:
             raise AffordlakeError(
@@ -161,7 +177,7 @@ def run_plot_command(args: argparse.Namespace) -> int:
         raise AffordlakeError(
             f"--thresholds {args.thresholds!r}: expected numbers like 0.5,0.7"
         ) from None
-    written = write_plots(args.lake, args.name, args.out, _params(args.param), thresholds)
+    written = write_plots(args.lake, args.name, args.out, _params(args), thresholds)
     for path in written:
         print(path)
     return 0

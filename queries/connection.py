@@ -11,7 +11,10 @@ Besides the views it declares what the queries share:
 - ``valid_label``: an ENUM of the lake's label ids in ``label_rank``'s order. Queries
   that need one column per label (``training_set``) pivot on it, so the
   columns follow the lake's vocabulary (which is data, not code) in survey order;
-- ``label_bits`` and ``label_set_counts(min_labels, passed_only)``, from
+- ``judged_responses(policy)``, from ``queries/_quality.sql``: every response with
+  the quality policy's verdict (``schemas/quality_policy.py``), the one place a
+  policy is applied;
+- ``label_bits`` and ``label_set_counts(min_labels, passed_only, policy)``, from
   ``queries/_label_sets.sql``: the label sets of the pair queries as bitmasks;
 - ``freeform_label(text)``: the lake's freeform normaliser, as SQL.
 - ``action_frame(sim_params)``: the episode's action frame (support | centroid).
@@ -31,6 +34,7 @@ from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.action_frame import action_frame_of
 from affordlake.schemas.freeform import normalise
+from affordlake.schemas.quality_policy import CANONICAL_OUTSIDE_VALID, OVER_CAP
 from affordlake.schemas.table_schemas import TABLES
 from affordlake.tables import check_versions, table_source, table_versions
 
@@ -38,6 +42,7 @@ LABEL_TYPE = "valid_label"
 _REGISTERED: set[int] = set()  # engines that have freeform_label and action_frame
 SHARED_SQL = "_label_sets.sql"
 RANK_SQL = "_label_rank.sql"
+QUALITY_SQL = "_quality.sql"
 
 
 def freeform_label(text: str | None) -> str | None:
@@ -65,6 +70,15 @@ def add_label_rank(con: duckdb.DuckDBPyConnection) -> None:
         " SELECT label_id FROM label_rank WHERE label_id IS NOT NULL"
         " GROUP BY label_id ORDER BY min(rank))"
     )
+
+
+def add_quality(con: duckdb.DuckDBPyConnection) -> None:
+    """The quality policies' macro (_quality.sql's judged_responses) over ``responses``,
+    with the reasons ingest writes (the paper's cap, the project's rule) from schemas/."""
+    sql = resources.files("affordlake.queries").joinpath(QUALITY_SQL).read_text("utf-8")
+    sql = sql.replace("{over_cap}", OVER_CAP.replace("'", "''"))
+    sql = sql.replace("{canonical_outside_valid}", CANONICAL_OUTSIDE_VALID.replace("'", "''"))
+    con.execute(_temporary(sql))
 
 
 def _temporary(sql: str) -> str:
@@ -123,6 +137,7 @@ def connect(
                 f"CREATE TEMP VIEW {name} AS SELECT * FROM {table_source(con, None, name, {})}"
             )
     add_label_rank(con)
+    add_quality(con)
     # the pair queries' shared view and macros (label_bits, label_set_counts)
     shared = resources.files("affordlake.queries").joinpath(SHARED_SQL).read_text("utf-8")
     con.execute(_temporary(shared))

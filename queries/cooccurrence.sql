@@ -8,12 +8,13 @@
 -- drops single-label responses before analysing co-occurrence (Sec. V-B).
 --
 -- @param min_labels INTEGER = 2 : only responses with at least this many valid labels
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 -- @matrix value
 --
 -- How: label_pair_counts() (queries/_label_sets.sql, created by connect())
 -- groups the few distinct label sets of the counted responses as bitmasks and
 -- sums, for a pair (a, b), the sets holding both bits.
 SELECT a, b, n_ab AS value
-FROM label_pair_counts($min_labels, $passed_only)
+FROM label_pair_counts($min_labels, $passed_only, $quality_policy)
 ORDER BY a_bit, b_bit

@@ -11,13 +11,14 @@
 -- n_ab and n_b are the counts behind value. Same responses as `cooccurrence`.
 --
 -- @param min_labels INTEGER = 2 : only responses with at least this many valid labels
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 -- @matrix value
 --
 -- How: as `cooccurrence` (label_pair_counts() of queries/_label_sets.sql), then
 -- one division.
 WITH pairs AS (
-    SELECT a, b, a_bit, b_bit, n_ab FROM label_pair_counts($min_labels, $passed_only)
+    SELECT a, b, a_bit, b_bit, n_ab FROM label_pair_counts($min_labels, $passed_only, $quality_policy)
 )
 SELECT
     p.a,

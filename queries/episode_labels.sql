@@ -12,11 +12,12 @@
 --
 -- @param majority DOUBLE = 0.5 : a label is kept when its share of the responses is above this
 -- @param min_responses INTEGER = 1 : only episodes with at least this many responses
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 WITH included AS (
     SELECT response_id, episode_id, canonical_label
-    FROM responses
-    WHERE episode_id IS NOT NULL AND (passed_quality_checks OR NOT $passed_only)
+    FROM judged_responses($quality_policy)
+    WHERE episode_id IS NOT NULL AND (passes OR NOT $passed_only)
 ),
 vocab AS (
     SELECT label_id, rank + 1 AS ord FROM label_rank

@@ -20,7 +20,8 @@
 --
 -- @param moved_m DOUBLE = 0.01 : an episode moved the object when the centroid went farther (m)
 -- @param tipped_deg DOUBLE = 45.0 : an episode tipped the object when the final tilt is above this (deg)
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 WITH eps AS (
     SELECT episode_id, object_id, action_frame(sim_params) AS action_frame, action_type,
            any_contact::INTEGER AS contact,
@@ -38,9 +39,9 @@ episode_stats AS (
 ),
 answers AS (
     SELECT e.action_frame, e.action_type, e.object_id, r.canonical_label
-    FROM responses AS r
+    FROM judged_responses($quality_policy) AS r
     JOIN eps AS e ON e.episode_id = r.episode_id
-    WHERE r.canonical_label IS NOT NULL AND (r.passed_quality_checks OR NOT $passed_only)
+    WHERE r.canonical_label IS NOT NULL AND (r.passes OR NOT $passed_only)
 ),
 label_counts AS (
     SELECT action_frame, action_type, coalesce(object_id, 'all') AS object_id, canonical_label,

@@ -13,11 +13,12 @@
 -- @param t DOUBLE = 0.5 : the CP threshold t in [0, 1]
 -- @param all_pairs BOOLEAN = false : also list unrelated pairs (relation 'none')
 -- @param min_labels INTEGER = 2 : only responses with at least this many valid labels
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 --
 -- How: CP as in `cp_matrix` (label_pair_counts() of queries/_label_sets.sql).
 WITH pairs AS (
-    SELECT a, b, a_bit, b_bit, n_ab FROM label_pair_counts($min_labels, $passed_only)
+    SELECT a, b, a_bit, b_bit, n_ab FROM label_pair_counts($min_labels, $passed_only, $quality_policy)
 ),
 cp AS (
     -- cp = CP(a, b) = P(a | b); 0 where b was used by nobody.

@@ -20,11 +20,12 @@
 -- @param min_labels INTEGER = 2 : 'valid' counts only responses with at least this many valid labels
 -- @param min_count INTEGER = 2 : freeform answers given fewer times are grouped as 'other'
 -- @param freeform_source VARCHAR = 'any' : source of the freeform answers ('any' or a source)
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 WITH included AS (
     SELECT response_id, source, freeform, canonical_label
-    FROM responses
-    WHERE passed_quality_checks OR NOT $passed_only
+    FROM judged_responses($quality_policy)
+    WHERE passes OR NOT $passed_only
 ),
 vocab AS (
     SELECT label_id, rank + 1 AS ord FROM label_rank

@@ -23,12 +23,16 @@ from importlib import resources
 
 from affordlake.errors import AffordlakeError
 from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX
+from affordlake.schemas.quality_policy import QUALITY_POLICIES
 
 # Values the stages agree on, bound by name wherever a query uses them.
 CONTRACT_PARAMS: dict[str, object] = {
     "sex_values": list(SEX),
     "robot_familiarity_values": list(ROBOT_FAMILIARITY),
 }
+
+# Parameters whose values a contract names: a value outside them is refused before the SQL runs.
+CHOICES: dict[str, tuple[str, ...]] = {"quality_policy": QUALITY_POLICIES}
 
 PARAM_TYPES = ("INTEGER", "DOUBLE", "BOOLEAN", "VARCHAR")
 # The figures plots.py draws, each from the query of its name.
@@ -54,6 +58,12 @@ class Param:
         if self.type == "VARCHAR":
             if not isinstance(value, str):
                 raise bad
+            allowed = CHOICES.get(self.name)
+            if allowed is not None and value not in allowed:
+                raise AffordlakeError(
+                    f"query {query}: parameter {self.name}={value!r} is not one of"
+                    f" {', '.join(allowed)}"
+                )
             return value
         if self.type == "BOOLEAN":
             if isinstance(value, bool):

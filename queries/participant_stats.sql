@@ -10,16 +10,17 @@
 -- (e.g. "None: 80.3% (360)" of 448), so compare with responses_pct.
 -- Only participants with at least one included response count.
 --
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 WITH included AS (
     SELECT r.response_id, r.participant_id,
            coalesce(p.sex, 'unknown') AS sex,
            coalesce(p.robot_familiarity, 'unknown') AS robot_familiarity,
            CASE p.english_first WHEN true THEN 'yes' WHEN false THEN 'no' ELSE 'unknown' END
                AS english_first
-    FROM responses AS r
+    FROM judged_responses($quality_policy) AS r
     LEFT JOIN participants AS p ON p.participant_id = r.participant_id
-    WHERE r.passed_quality_checks OR NOT $passed_only
+    WHERE r.passes OR NOT $passed_only
 ),
 facts AS (
     SELECT 1 AS metric_ord, 'total' AS metric, 'all' AS value, 0 AS value_ord, response_id, participant_id

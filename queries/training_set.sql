@@ -10,7 +10,8 @@
 -- Responses without an episode in the lake (e.g. in_the_wild answers) are
 -- left out. Ordered by response_id.
 --
--- @param passed_only BOOLEAN = true : only responses that passed the quality checks
+-- @param passed_only BOOLEAN = true : only responses the quality policy keeps
+-- @param quality_policy VARCHAR = 'paper' : which answers pass: paper (Sec. IV-C) or strict (_quality.sql)
 -- @param source VARCHAR = 'any' : only responses of this source ('any' = every source)
 -- @param min_labels INTEGER = 0 : only responses with at least this many valid labels
 -- @param action_type VARCHAR = 'any' : only episodes of this action type ('any' = every type)
@@ -60,8 +61,8 @@ ranked AS (
     -- k: the response's rank by response_id, sorted here while the rows are narrow
     SELECT row_number() OVER (ORDER BY r.response_id) AS k,
         r.response_id, r.episode_id, r.participant_id, r.source, r.canonical_label,
-        r.passed_quality_checks, s.* EXCLUDE (valid_labels)
-    FROM responses AS r
+        r.passes, s.* EXCLUDE (valid_labels)
+    FROM judged_responses($quality_policy) AS r
     JOIN label_sets AS s ON s.valid_labels IS NOT DISTINCT FROM r.valid_labels
 )
 SELECT
@@ -76,7 +77,7 @@ LEFT JOIN episodes AS e ON e.episode_id = i.episode_id
 LEFT JOIN participants AS p ON p.participant_id = i.participant_id
 WHERE e.episode_id IS NOT NULL
   AND ($action_type = 'any' OR e.action_type = $action_type)
-  AND (i.passed_quality_checks OR NOT $passed_only)
+  AND (i.passes OR NOT $passed_only)
   AND ($source = 'any' OR i.source = $source)
   AND i.n_labels >= $min_labels
 ORDER BY i.k

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from affordlake.ducklake_catalog import sql_string
 from affordlake.errors import AffordlakeError
-from affordlake.queries.connection import add_label_rank
+from affordlake.queries.connection import add_label_rank, add_quality
 from affordlake.release import layout
 from affordlake.release.archive import archive_kind, extract, single_top
 from affordlake.schemas.table_schemas import table_schema
@@ -79,4 +79,6 @@ def connect_bundle(root: Path, tables: tuple[str, ...] = layout.RELEASE_TABLES):
             con.execute(f"CREATE VIEW {name} AS SELECT * FROM _empty_{name}")
     if "labels" in tables:
         add_label_rank(con)
+    if "responses" in tables:  # the quality policies' judged_responses, as a lake's connection
+        add_quality(con)
     return con

@@ -20,8 +20,9 @@ import pyarrow as pa
 from affordlake.atomic import write_csv
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
-from affordlake.queries.connection import add_label_rank, connect
+from affordlake.queries.connection import add_label_rank, add_quality, connect
 from affordlake.queries.runner import run_query
+from affordlake.schemas.quality_policy import DEFAULT_QUALITY_POLICY
 from affordlake.survey.dawid_skene import dawid_skene
 from affordlake.survey.shown_vocabulary import load_labels
 
@@ -70,20 +71,22 @@ def _responses(lake: Lake, source: str | None) -> list[dict]:
     return passing_answers(connect(lake), source)
 
 
-def passing_answers(con, source: str | None = None) -> list[dict]:
-    """The rows :func:`agreement` takes, from any DuckDB connection with ``responses`` and
-    ``response_labels`` (a lake's views, or a release's tables): passing answers with a
-    canonical label and an episode."""
+def passing_answers(
+    con, source: str | None = None, quality_policy: str = DEFAULT_QUALITY_POLICY
+) -> list[dict]:
+    """The rows :func:`agreement` takes, from any DuckDB connection with ``responses``,
+    ``response_labels`` and ``judged_responses`` (a lake's views, or a release's tables):
+    the answers ``quality_policy`` keeps with a canonical label and an episode."""
     sql = (
         "SELECT r.response_id, r.episode_id, r.participant_id, r.canonical_label, r.source,"
         " coalesce((SELECT list(l.label) FROM response_labels l"
         "  WHERE l.response_id = r.response_id), []) AS valid"
-        " FROM responses r WHERE r.passed_quality_checks AND r.canonical_label IS NOT NULL"
+        " FROM judged_responses(?) r WHERE r.passes AND r.canonical_label IS NOT NULL"
         " AND r.episode_id IS NOT NULL"
         + (" AND r.source = ?" if source else "")
         + " ORDER BY r.episode_id, r.response_id"
     )
-    cur = con.execute(sql, [source] if source else [])
+    cur = con.execute(sql, [quality_policy, source] if source else [quality_policy])
     names = [d[0] for d in cur.description]
     return [dict(zip(names, row, strict=True)) for row in cur.fetchall()]
 
@@ -107,6 +110,7 @@ def _majority_vote(rows: list[dict], labels: list[str]) -> dict[str, dict]:
                 "episode_id": [r["episode_id"] for r in rows],
                 "canonical_label": [r["canonical_label"] for r in rows],
                 "passed_quality_checks": [True] * len(rows),
+                "quality_reason": pa.nulls(len(rows), pa.string()),
             }
         ),
     )
@@ -124,6 +128,7 @@ def _majority_vote(rows: list[dict], labels: list[str]) -> dict[str, dict]:
         pa.table({"episode_id": pa.array([], pa.string()), "object_id": pa.array([], pa.string())}),
     )
     add_label_rank(con)
+    add_quality(con)
     result = run_query(None, "episode_labels", {"passed_only": True}, con=con)
     return {r["episode_id"]: r for r in result.to_pylist()}
 

@@ -395,6 +395,9 @@ def test_every_query_runs_on_a_fresh_lake(tmp_path):
             assert table.num_rows == 12  # canonical and valid, 0 each
         elif query.name == "participant_stats":
             assert table.num_rows == 0
+        elif query.name == "quality_checks":  # every (policy, rule), 0 answers each
+            assert table.num_rows == 8
+            assert set(table.column("answers").to_pylist()) == {0}
         else:
             assert table.num_rows == 0, query.name
 
