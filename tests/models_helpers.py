@@ -8,7 +8,12 @@ from pathlib import Path
 import numpy as np
 from toy_lake import ACTION, EFFECT, make_lake
 
+from affordlake.schemas.quality_policy import CANONICAL_OUTSIDE_VALID
+
 VOCABULARY = ("nothing", "push", "tip")
+
+
+FLAGGED_CANONICAL = {"passed_quality_checks": False, "quality_reason": CANONICAL_OUTSIDE_VALID}
 
 
 def rule_lake(
@@ -19,8 +24,12 @@ def rule_lake(
     seed: int = 0,
     vocabulary: tuple[str, ...] = VOCABULARY,
     frames: tuple[str | None, ...] = (None,),
+    flag_every: int = 0,
 ):
     """A lake whose ``push`` label follows ``rule``; every other response says ``nothing``.
+
+    ``flag_every`` k > 0: every k-th response is flagged as ingest flags a canonical
+    label outside the ticked ones (quality policy ``strict`` drops it, ``paper`` keeps it).
 
     - ``threshold``: push iff the effect's dx > 0 (a threshold of one effect feature);
     - ``shuffled``: the threshold labels, permuted across episodes;
@@ -59,6 +68,7 @@ def rule_lake(
         for r in range(responses_per_episode):
             if rule == "split":
                 label = "push" if rng.random() < (0.8 if push[i] else 0.2) else "nothing"
+            flagged = flag_every > 0 and len(responses) % flag_every == 0
             responses.append(
                 {
                     "response_id": f"r{i:04d}-{r}",
@@ -66,6 +76,7 @@ def rule_lake(
                     "participant_id": f"p{i % 17}",
                     "labels": [label],
                     "canonical_label": label,
+                    **(FLAGGED_CANONICAL if flagged else {}),
                 }
             )
     return make_lake(Path(root), responses, labels=vocabulary, episodes=rows)

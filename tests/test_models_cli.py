@@ -224,3 +224,44 @@ def test_a_support_frame_lake_trains_and_records_its_frame(tmp_path, capsys):
     assert set(summary["macro_auroc"]) == {"paper's protocol", "primary (grouped folds)",
                                            "raw_units", "tuned_gamma"}  # fmt: skip
     assert json.loads((out / "model.json").read_text())["action_frame"] == "support"
+
+
+@pytest.mark.slow
+def test_train_records_its_quality_policy_and_the_other_s_headline(tmp_path, capsys):
+    """Every 4th answer flagged for its canonical label: strict trains on 90 of 120 rows,
+    paper on all; each metrics.json holds the other policy's Fig. 9 and Table III, and the
+    report shows both rows."""
+    lake = rule_lake(tmp_path / "lake", episodes=60, responses_per_episode=2, flag_every=4).root
+    runs = {}
+    for policy in ("paper", "strict"):
+        out = tmp_path / f"model-{policy}"
+        assert main(["train", "--lake", str(lake), "--out", str(out), "--labels", "2",
+                     "--permutations", "0", "--quality-policy", policy, "-q"]) == 0  # fmt: skip
+        runs[policy] = (
+            json.loads((out / "model.json").read_text()),
+            json.loads((out / "metrics.json").read_text()),
+        )
+    for policy, other, rows, other_rows in (("paper", "strict", 120, 90),
+                                            ("strict", "paper", 90, 120)):  # fmt: skip
+        info, metrics = runs[policy]
+        assert info["quality_policy"] == metrics["quality_policy"] == policy
+        assert info["lake"]["query_params"]["quality_policy"] == policy
+        assert info["lake"]["training_rows"] == rows
+        block = metrics["other_quality_policy"]
+        assert (block["quality_policy"], block["training_rows"]) == (other, other_rows)
+        assert block["same_rows"] is False
+        # the other policy's headline is the other model's own number
+        mine = runs[other][1]["paper_protocol"]["valid_labels"]["effects"]["macro_auroc"]
+        assert block["paper_protocol"]["valid_labels"]["effects"]["macro_auroc"] == mine
+        assert block["canonical"]["effects"]["svm"] == runs[other][1]["canonical"]["effects"]["svm"]
+        for s in SETS:
+            folds = metrics["valid_labels"][s]["fold_macro"]
+            assert len(folds["fold_auroc"]) == 4 and len(folds["tpr"]) == 101
+            assert folds["auroc"] == pytest.approx(sum(folds["fold_auroc"]) / 4, abs=1e-5)
+    report = tmp_path / "report"
+    assert main(["report", "--lake", str(lake), "--model", str(tmp_path / "model-paper"),
+                 "--out", str(report)]) == 0  # fmt: skip
+    md = (report / "report.md").read_text()
+    assert "| paper (this model) | 120 |" in md and "| strict | 90 |" in md
+    assert "| paper | kept | 120 |" in md and "| strict | canonical_outside_valid | 30 |" in md
+    assert "use the model's, paper; the dataset, fidelity and participant tables" in md
