@@ -16,6 +16,7 @@ import duckdb
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from affordlake.queries.connection import add_quality
 from affordlake.survey.agreement import (
     MIN_FOR_ALPHA,
     MIN_FOR_DAWID_SKENE,
@@ -238,9 +239,11 @@ def manipulation(tables: dict[str, pa.Table]) -> str:
     return (
         "Quality checks: passed_quality_checks is false when the video was not watched to the"
         " end, an attention-check episode got a wrong canonical label (then all of that"
-        " participant's answers), or the canonical label is not among the ticked valid labels"
-        " (nothing excepted); the reason is in quality_reason. Failing answers are kept, not"
-        " deleted; agreement, majority labels and models use only passing ones."
+        " participant's answers), the participant gave more than 10 answers (the ones after"
+        " the 10th), or the canonical label is not among the ticked valid labels (nothing"
+        " excepted); the reason is in quality_reason. Failing answers are kept, not deleted;"
+        " agreement, majority labels and models use the answers their quality policy keeps"
+        " (paper, the default, keeps an answer failing only the last rule; strict drops it)."
         f" In this release {failed} of {resp.num_rows} answers failed ({why})."
         " Pseudonymisation: participant ids are keyed hashes of platform ids (see"
         f" rai:dataPreprocessingProtocol): {ids.get('p_', 0)} people (p_),"
@@ -256,6 +259,7 @@ def _release_answers(tables: dict[str, pa.Table]) -> list[dict]:
     con = duckdb.connect(":memory:")
     con.register("responses", tables["responses"])
     con.register("response_labels", tables["response_labels"])
+    add_quality(con)
     return passing_answers(con)
 
 

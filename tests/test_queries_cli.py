@@ -52,6 +52,7 @@ def test_every_sql_file_documents_itself():
     assert names == {
         "label_frequencies", "participant_stats", "cooccurrence", "cp_matrix", "hierarchy",
         "training_set", "episode_labels", "episode_outcomes", "distractor_moves",
+        "quality_checks",
     }  # fmt: skip
     for q in list_queries():
         assert q.summary and len(q.doc) > 100, q.name
