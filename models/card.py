@@ -161,7 +161,8 @@ def policy_rows(info: dict, metrics: dict) -> tuple[list[str], list[list[str]]]:
             f"{canonical['effects']['nothing_share']:.2f}",
             f"{canonical['effects']['most_common']:.2f}",
         ])  # fmt: skip
-    rows.append(["paper", "448", _sets(_fmt(PAPER_MACRO_AUROC[s]) for s in SETS), "-", "-", "-",
+    rows.append(["published (the paper's Fig. 9, Table III)", "448",
+                 _sets(_fmt(PAPER_MACRO_AUROC[s]) for s in SETS), "-", "-", "-",
                  _sets(_fmt(PAPER_CANONICAL["svm"][s]) for s in SETS), "0.33", "0.33"])  # fmt: skip
     return header, rows
 
