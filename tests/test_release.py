@@ -169,6 +169,7 @@ def test_croissant_rai_fields_are_computed_from_the_release_s_tables(bundle, lab
     import pyarrow.parquet as pq
 
     import affordlake
+    from affordlake.schemas.quality_policy import CANONICAL_OUTSIDE_VALID
     from affordlake.survey.agreement import agreement, agreement_report
 
     doc = json.loads((bundle / layout.CROISSANT).read_text())
@@ -185,10 +186,17 @@ def test_croissant_rai_fields_are_computed_from_the_release_s_tables(bundle, lab
     ticked = {}
     for row in read("response_labels").to_pylist():
         ticked.setdefault(row["response_id"], []).append(row["label"])
+
+    # the answers the default quality policy (paper) keeps: passed, or flagged only for
+    # the canonical label outside the ticked ones
+    def kept(r: dict) -> bool:
+        reasons = set((r["quality_reason"] or "").split("; "))
+        return r["passed_quality_checks"] or reasons <= {CANONICAL_OUTSIDE_VALID}
+
     rows = [
         r | {"valid": ticked.get(r["response_id"], [])}
         for r in responses.to_pylist()
-        if r["passed_quality_checks"] and r["canonical_label"] and r["episode_id"]
+        if kept(r) and r["canonical_label"] and r["episode_id"]
     ]
     labels = [
         r["label_id"] for r in sorted(read("labels").to_pylist(), key=lambda r: r["label_order"])
