@@ -20,7 +20,12 @@ from affordlake.lake import Lake
 from affordlake.models.features import FEATURE_SETS
 from affordlake.models.predict import check_vocabulary, load_model
 from affordlake.schemas.action_frame import action_frame_of
-from affordlake.schemas.strategy_names import DEFAULT_CAP, DEFAULT_DIVERSITY, check_strategy
+from affordlake.schemas.strategy_names import (
+    DECISION_STRATEGIES,
+    DEFAULT_CAP,
+    DEFAULT_DIVERSITY,
+    check_strategy,
+)
 from affordlake.survey.selection_file import Pick, Selection
 from affordlake.tables import lake_state, read_table
 
@@ -118,17 +123,18 @@ def next_episodes(
             + (f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else "")
         )
     answers, passed, ticked = answer_tallies(lake, ids, model.labels)
-    keep = np.array(
+    in_frame = np.array(
         [f == model.action_frame and e not in held for e, f in zip(ids, frames, strict=True)], bool
-    ) & (answers < cap)
-    rows = np.flatnonzero(keep)
+    )
+    rows = np.flatnonzero(in_frame)  # the evidence; the eligible among them are under the cap
+    eligible = answers[rows] < cap
     decisions = (
         model.decision_values(X[rows], "combined")
-        if strategy != "random" and len(rows)
+        if strategy in DECISION_STRATEGIES and eligible.any()
         else np.zeros((len(rows), len(model.labels)))
     )
     chosen, score = choose(
-        strategy, decisions, passed[rows], ticked[rows], X[rows], n, seed, diversity
+        strategy, decisions, passed[rows], ticked[rows], X[rows], n, seed, diversity, eligible
     )
     picks = [
         Pick(
@@ -155,7 +161,7 @@ def next_episodes(
         seed=seed,
         cap=cap,
         diversity=diversity,
-        eligible=len(rows),
+        eligible=int(eligible.sum()),
         episodes=picks,
         provenance=provenance,
     )

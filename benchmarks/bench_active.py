@@ -37,7 +37,8 @@ DEFAULT_CACHE = Path(
 )
 POOL_SEED = 7
 HELD_OUT_SEED = 20_261_217
-STRATEGY_ORDER = ("random", "margin", "lmu")
+STRATEGY_ORDER = ("random", "margin", "lmu", "balanced")
+BOOTSTRAP = 2000  # resamples of seeds for the interval of the answers needed
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,14 @@ class Crowd:
         self.people = draw_people(self.rng, people)
         self.next = 0
 
+    def fork(self) -> Crowd:
+        """A crowd that goes on exactly as this one would (same people, same draws), independently."""
+        import copy
+
+        other = copy.copy(self)
+        other.rng = copy.deepcopy(self.rng)
+        return other
+
     def answer(self, episode: int) -> np.ndarray:
         """One answer about ``episode``: 0/1 per vocabulary label (the valid labels ticked)."""
         from affordlake.survey.crowd_model import canonical, perceive, tick
@@ -164,21 +173,28 @@ def macro_auroc(models, X: np.ndarray, truth: np.ndarray) -> float:
     return float(np.mean([roc_auc_score(truth[:, k], f[:, k]) for k in range(truth.shape[1])]))
 
 
-def one_seed(pool: Pool, setup: Setup, held, truth, labels, seed: int) -> dict:
-    """Every strategy's curve for one seed, all from the same random starting answers."""
+def one_seed(pool: Pool, setup: Setup, held, truth, labels, seed: int, strategies) -> dict:
+    """Every strategy's curve for one seed, all from the same random starting answers.
+
+    Each strategy's answers come from its own copy of the seed's crowd, taken
+    after the starting answers: the k-th answer is by the same simulated person,
+    with the same random draws, whichever strategy asked and whichever others ran.
+    """
     from affordlake.active.strategies import choose
+    from affordlake.schemas.strategy_names import DECISION_STRATEGIES
 
     candidates = np.setdiff1d(np.arange(len(pool.ids)), held)
-    crowd = Crowd(pool, seed, setup.budget * len(STRATEGY_ORDER))
+    start_crowd = Crowd(pool, seed, setup.budget)
     rng = np.random.default_rng([seed, 1])
     start_eps = list(rng.permutation(candidates)[: setup.start])
-    start = [(int(e), crowd.answer(int(e))[labels]) for e in start_eps]
+    start = [(int(e), start_crowd.answer(int(e))[labels]) for e in start_eps]
     order = iter(rng.permutation(np.setdiff1d(candidates, start_eps)))
     while any(len({a[k] for _, a in start}) < 2 for k in range(len(labels))):
         e = int(next(order))  # until every label has a positive and a negative answer
-        start.append((e, crowd.answer(e)[labels]))
+        start.append((e, start_crowd.answer(e)[labels]))
     curves, seconds = {}, {}
-    for strategy in STRATEGY_ORDER:
+    for strategy in strategies:
+        crowd = start_crowd.fork()
         t = time.perf_counter()
         answers = list(start)
         curve = []
@@ -192,19 +208,21 @@ def one_seed(pool: Pool, setup: Setup, held, truth, labels, seed: int) -> dict:
             count = np.bincount(eps, minlength=len(pool.ids))
             ticked = np.zeros((len(pool.ids), len(labels)))
             np.add.at(ticked, eps, Y)
-            open_ = candidates[count[candidates] < setup.cap]
-            f = decisions(models, pool.X[open_]) if strategy != "random" else None
+            f = (decisions(models, pool.X[candidates]) if strategy in DECISION_STRATEGIES
+                 else np.zeros((len(candidates), len(labels))))  # fmt: skip
             n = min(setup.batch, setup.budget - len(answers))
             picked, _ = choose(
                 strategy,
-                f if f is not None else np.zeros((len(open_), len(labels))),
-                count[open_],
-                ticked[open_],
-                pool.X[open_],
+                f,
+                count[candidates],
+                ticked[candidates],
+                pool.X[candidates],
                 n,
                 seed * 1000 + len(answers),
+                eligible=count[candidates] < setup.cap,
             )
-            answers += [(int(open_[i]), crowd.answer(int(open_[i]))[labels]) for i in picked]
+            answers += [(int(candidates[i]), crowd.answer(int(candidates[i]))[labels])
+                        for i in picked]  # fmt: skip
         curves[strategy] = curve
         seconds[strategy] = time.perf_counter() - t
     return {"seed": seed, "curves": curves, "seconds": seconds, "start": len(start)}
@@ -231,35 +249,61 @@ def reach(x: np.ndarray, y: np.ndarray, target: float) -> float | None:
     return None
 
 
-def report(results: list[dict], setup: Setup, held: int, labels: list[str]) -> None:
+def reach_share(x: np.ndarray, auc: dict, strategy: str) -> float:
+    """The share of the last budget at which the mean curve reaches random's final mean (inf: never)."""
+    need = reach(x, auc[strategy].mean(axis=0), float(np.mean(auc["random"][:, -1])))
+    return np.inf if need is None else need / x[-1]
+
+
+def report(results: list[dict], setup: Setup, held: int, labels: list[str], strategies) -> None:
     budgets = [n for n, _ in results[0]["curves"]["random"]]
-    if any([n for n, _ in r["curves"][s]] != budgets for r in results for s in STRATEGY_ORDER):
+    if any([n for n, _ in r["curves"]["random"]] != budgets for r in results):
         raise SystemExit("the curves' budgets differ between seeds (start answers differ)")
     x = np.array(budgets, float)
-    auc = {s: np.array([[a for _, a in r["curves"][s]] for r in results]) for s in STRATEGY_ORDER}
+    # a strategy that has put most episodes at the cap asks fewer than a batch in its last
+    # rounds: its curve is read at random's budgets (linear between its own points)
+    auc = {s: np.array([np.interp(x, *np.array(r["curves"][s]).T) for r in results])
+           for s in strategies}  # fmt: skip
     print(f"\nmacro AUROC on {held} held-out episodes ({', '.join(labels)}), mean [95% CI] over"
           f" {len(results)} seeds; start {budgets[0]} random answers, batches of {setup.batch},"
           f" cap {setup.cap} answers per episode")  # fmt: skip
-    print(f"{'answers':>8}  " + "  ".join(f"{s:>22}" for s in STRATEGY_ORDER))
+    print(f"{'answers':>8}  " + "  ".join(f"{s:>22}" for s in strategies))
     for j, n in enumerate(budgets):
         cells = []
-        for s in STRATEGY_ORDER:
+        for s in strategies:
             m, lo, hi = interval(auc[s][:, j])
             cells.append(f"{m:.3f} [{lo:.3f}, {hi:.3f}]".rjust(22))
+        print(f"{n:8d}  " + "  ".join(cells))
+    others = [s for s in strategies if s != "random"]
+    print("\nminus random, paired by seed, mean [95% CI]:")
+    print(f"{'answers':>8}  " + "  ".join(f"{s:>25}" for s in others))
+    for j, n in enumerate(budgets[1:], 1):
+        cells = []
+        for s in others:
+            m, lo, hi = interval(auc[s][:, j] - auc["random"][:, j])
+            cells.append(f"{m:+.4f} [{lo:+.4f}, {hi:+.4f}]".rjust(25))
         print(f"{n:8d}  " + "  ".join(cells))
     width = x[-1] - x[0]
     print("\narea under the mean curve / answers spanned (= mean macro AUROC over the range):")
     final_random = float(np.mean(auc["random"][:, -1]))
-    for s in STRATEGY_ORDER:
+    rng = np.random.default_rng(0)
+    resamples = [rng.integers(0, len(results), len(results)) for _ in range(BOOTSTRAP)]
+    for s in strategies:
         mean = auc[s].mean(axis=0)
         area = float(np.sum((mean[1:] + mean[:-1]) / 2 * np.diff(x)) / width) if width else mean[0]
         d = interval(auc[s][:, -1] - auc["random"][:, -1])
         need = reach(x, mean, final_random)
+        boot = np.array([reach_share(x, {k: auc[k][i] for k in ("random", s)}, s)
+                         for i in resamples])  # fmt: skip
+        never = float(np.mean(np.isinf(boot)))
+        lo, hi = np.percentile(np.where(np.isinf(boot), 9.99, boot), [2.5, 97.5])  # 999%: never
         share = "not reached" if need is None else f"{need:.0f} answers ({need / x[-1]:.0%})"
-        print(f"  {s:7s} area {area:.4f}; at {budgets[-1]}: {mean[-1]:.4f},"
+        print(f"  {s:9s} area {area:.4f}; at {budgets[-1]}: {mean[-1]:.4f},"
               f" minus random {d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] (paired);"
-              f" reaches random's final {final_random:.4f} at {share}")  # fmt: skip
-    secs = {s: sum(r["seconds"][s] for r in results) for s in STRATEGY_ORDER}
+              f" reaches random's final {final_random:.4f} at {share},"
+              f" seed bootstrap 95% [{lo:.0%}, {hi:.0%}]".replace("999%", "never")
+              + (f" (never in {never:.0%})" if never else ""))  # fmt: skip
+    secs = {s: sum(r["seconds"][s] for r in results) for s in strategies}
     print("fit-and-choose wall time, all seeds: "
           + ", ".join(f"{s} {v:.1f} s" for s, v in secs.items()))  # fmt: skip
 
@@ -278,6 +322,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--features", choices=("combined", "effects", "actions"), default="combined",
                     help="the feature set the models use (`survey next` uses combined)")  # fmt: skip
     ap.add_argument("--workers", type=int, default=2, help="processes (seeds run in parallel)")
+    ap.add_argument("--strategies", nargs="+", choices=STRATEGY_ORDER, default=STRATEGY_ORDER,
+                    help="the strategies to run (random always runs: the baseline)")  # fmt: skip
     a = ap.parse_args(argv)
     setup = QUICK if a.quick else FULL
     from dataclasses import replace
@@ -300,13 +346,16 @@ def main(argv: list[str] | None = None) -> int:
           f" positives per label: {dict(zip(names, truth.sum(axis=0).tolist(), strict=True))}")  # fmt: skip
     from joblib import Parallel, delayed
 
+    strategies = [s for s in STRATEGY_ORDER if s == "random" or s in a.strategies]
     t = time.perf_counter()
     results = Parallel(n_jobs=a.workers)(
-        delayed(one_seed)(pool, setup, held, truth, labels, seed) for seed in range(setup.seeds)
+        delayed(one_seed)(pool, setup, held, truth, labels, seed, strategies)
+        for seed in range(setup.seeds)
     )
-    print(f"{setup.seeds} seeds x {len(STRATEGY_ORDER)} strategies in"
+    print(f"{setup.seeds} seeds x {len(strategies)} strategies in"
           f" {time.perf_counter() - t:.1f} s")  # fmt: skip
-    report(results, setup, len(held), names)
+    if results:
+        report(results, setup, len(held), names, strategies)
     return 0
 
 

@@ -6,7 +6,8 @@ reads, and ``response_selections``: one list of names, one check.
 
 from affordlake.errors import AffordlakeError
 
-STRATEGIES = ("random", "margin", "lmu")
+STRATEGIES = ("random", "margin", "lmu", "balanced")
+DECISION_STRATEGIES = ("margin", "lmu")  # those that read the model's SVM decision values
 DEFAULT_CAP = 10  # answers per episode (Sheng et al. 2008: repeated labels pay up to ~10)
 DEFAULT_DIVERSITY = 1.0
 

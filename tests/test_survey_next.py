@@ -13,7 +13,16 @@ from models_helpers import line_lake
 from scipy.stats import chisquare
 
 from affordlake.active.next_round import next_episodes, write_episode_ids
-from affordlake.active.strategies import choose, label_uncertainty, scores
+from affordlake.active.strategies import (
+    SMOOTHING_GRID,
+    choose,
+    label_uncertainty,
+    median_width,
+    neighbor_uncertainty,
+    scores,
+    smoothing_gamma,
+    squared_distances,
+)
 from affordlake.cli import main
 from affordlake.errors import AffordlakeError
 from affordlake.models.train import TrainParams, train
@@ -80,6 +89,72 @@ def test_a_diverse_batch_skips_near_duplicates():
     assert diverse[0] == 0 and set(diverse[1:].tolist()) <= {4, 5, 6, 7}
 
 
+def answered_cluster(seed: int = 0):
+    """13 features: 30 answered episodes in one tight cluster (3 answers each, all ticking
+    label 0, none label 1), 10 unanswered ones far from it, and episode 0 unanswered inside it."""
+    rng = np.random.default_rng(seed)
+    X = np.r_[rng.normal(0, 0.3, (30, 13)), rng.normal(4, 0.3, (10, 13))]
+    answers = np.r_[np.full(30, 3), np.zeros(10)].astype(int)
+    ticked = np.zeros((40, 2), int)
+    ticked[:30, 0] = 3
+    answers[0], ticked[0] = 0, 0
+    return X, answers, ticked
+
+
+def test_neighbors_ranks_an_unseen_episode_in_an_unexplored_region_above_one_among_answers():
+    X, answers, ticked = answered_cluster()
+    lu = neighbor_uncertainty(X, answers, ticked)
+    # episode 0 (never answered) sits among 30 unanimous episodes: nearly certain; the
+    # unexplored ones have no evidence near them: Beta(1, 1) for every label, LU 1
+    assert lu[0] < 0.05 and lu[30:] == pytest.approx(1.0, abs=1e-6)
+    assert lu[1:30].max() < 0.05  # the answered ones too (their own 3 answers and the cluster's)
+    # margin and lmu see only the model's decision values: without them episode 0 and the
+    # far ones tie, and lmu's LU (own answers only) calls episode 0 as unsure as the far ones
+    assert label_uncertainty(answers[[0, 30]], ticked[[0, 30]]).tolist() == [1.0, 1.0]
+    picked, score = choose("balanced", np.zeros((40, 2)), answers, ticked, X, 5, seed=0)
+    assert set(picked.tolist()) <= set(range(30, 40)) and 0 not in picked
+    again, score_again = choose("balanced", np.zeros((40, 2)), answers, ticked, X, 5, seed=0)
+    assert again.tolist() == picked.tolist() and np.array_equal(score, score_again)
+
+
+def test_neighbors_asks_again_about_a_split_episode_before_a_unanimous_one():
+    X, answers, ticked = answered_cluster()
+    X[1] += 8.0  # episode 1 moved far from everything, answered 3 times
+    X[2] = X[1] + 0.01  # and an episode next to it, answered the same 3 times
+    ticked[1, 1] = 2  # episode 1: 2 of 3 ticked label 1 (split); episode 2: none did
+    ticked[2, 1] = 0
+    lu = neighbor_uncertainty(X, answers, ticked)
+    assert lu[1] > lu[2] > lu[3]  # the pair disagree; 3 sits in the unanimous cluster
+
+
+def test_a_capped_episode_is_evidence_for_its_neighbours_but_never_picked():
+    X, answers, ticked = answered_cluster()
+    eligible = answers < 3  # the cluster's episodes are at the cap: only 0 and the far ones
+    picked, score = choose("balanced", np.zeros((40, 2)), answers, ticked, X, 11, seed=1,
+                           eligible=eligible)  # fmt: skip
+    assert sorted(picked.tolist()) == [0, *range(30, 40)]
+    assert picked[-1] == 0  # last: its capped neighbours already answered for it
+    assert np.isnan(score[~eligible]).all() and not np.isnan(score[eligible]).any()
+    # without the capped episodes' answers episode 0 would be as unsure as the far ones
+    alone = neighbor_uncertainty(X[eligible], answers[eligible], ticked[eligible])
+    assert alone[0] == pytest.approx(1.0)
+
+
+def test_the_smoothing_width_follows_how_far_the_answers_agree():
+    """On a line of episodes: answers alike everywhere, the widest kernel of the grid (every
+    neighbour's answers help); answers that change halfway, one >= 8x narrower (across the
+    change, neighbours mislead)."""
+    line = np.linspace(0, 1, 40)[:, None] * np.ones((1, 13))
+    d2 = squared_distances(line)
+    answers = np.full(40, 4)
+    alike = np.full((40, 1), 4)
+    assert smoothing_gamma(d2, answers, alike) == pytest.approx(
+        SMOOTHING_GRID[0] / median_width(d2)
+    )
+    halfway = np.where(np.arange(40) < 20, 4, 0)[:, None]
+    assert smoothing_gamma(d2, answers, halfway) >= 8 * SMOOTHING_GRID[0] / median_width(d2)
+
+
 def test_the_card_says_which_strategy_chose_the_answers_and_warns_only_for_a_model_based_one():
     from affordlake.models.card import selection_line
 
@@ -104,7 +179,7 @@ def test_margin_picks_the_episodes_nearest_the_labels_boundary(line):
 
 
 @pytest.mark.slow  # the line lake's model: ~5-20 s to train on 2 cores
-@pytest.mark.parametrize("strategy", ["random", "margin", "lmu"])
+@pytest.mark.parametrize("strategy", ["random", "margin", "lmu", "balanced"])
 def test_the_cap_holds_and_first_or_another_is_said(line, strategy):
     lake, model = line
     picked = next_episodes(lake, model, 100, strategy=strategy, cap=2)
@@ -119,7 +194,7 @@ def test_a_held_out_episode_is_never_picked(line, tmp_path, capsys):
     lake, model = line
     held = tmp_path / "held.txt"
     write_episode_ids(held, NEAREST)
-    for strategy in ("margin", "lmu"):
+    for strategy in ("margin", "lmu", "balanced"):
         out = tmp_path / f"{strategy}.json"
         argv = ["survey", "next", "--lake", str(lake), "--model", str(model), "--n", "5",
                 "--strategy", strategy, "--held-out", str(held), "--out", str(out), "-q"]  # fmt: skip
