@@ -6,7 +6,12 @@ import argparse
 from pathlib import Path
 
 from affordlake.cli_args import add_lake, add_summary, print_summary, subcommands
-from affordlake.schemas.strategy_names import DEFAULT_CAP, DEFAULT_DIVERSITY, STRATEGIES
+from affordlake.schemas.strategy_names import (
+    DEFAULT_CAP,
+    DEFAULT_DIVERSITY,
+    DEFAULT_STRATEGY,
+    STRATEGIES,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,9 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--strategy",
         choices=STRATEGIES,
-        default="random",
-        help="random (uniform; the default: it measured best, docs/active-labeling.md),"
-        " margin (model uncertainty), lmu (label and model uncertainty: split answers count)",
+        default=DEFAULT_STRATEGY,
+        help="balanced (the default: fewest answers first, then the episodes whose labels their"
+        " own and similar episodes' answers leave least certain; docs/active-labeling.md),"
+        " random (uniform), margin (model uncertainty), lmu (label and model uncertainty)",
     )
     p.add_argument(
         "--seed",
@@ -57,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_DIVERSITY,
         metavar="W",
         help="0..1: how much similarity to an episode already chosen lowers a score"
-        " (0: plain top N)",
+        " (margin, lmu; 0: plain top N)",
     )
     p.add_argument(
         "--out", type=Path, metavar="FILE", default=None, help="write the selection here (JSON)"

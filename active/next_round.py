@@ -24,6 +24,7 @@ from affordlake.schemas.strategy_names import (
     DECISION_STRATEGIES,
     DEFAULT_CAP,
     DEFAULT_DIVERSITY,
+    DEFAULT_STRATEGY,
     check_strategy,
 )
 from affordlake.survey.selection_file import Pick, Selection
@@ -93,7 +94,7 @@ def next_episodes(
     lake_root: Path | str,
     model_dir: Path | str,
     n: int,
-    strategy: str = "random",
+    strategy: str = DEFAULT_STRATEGY,
     seed: int = 0,
     cap: int = DEFAULT_CAP,
     held_out: list[str] | None = None,

@@ -1,15 +1,16 @@
 """Active labeling: learning curves of each `survey next` strategy against random.
 
-Macro AUROC against the number of paid answers, for ``random``, ``margin`` and
-``lmu`` from the same starting answers, over ``--seeds`` seeds, scored on a
+Macro AUROC against the number of paid answers, for ``random``, ``margin``,
+``lmu`` and ``balanced`` from the same starting answers, over ``--seeds`` seeds, scored on a
 fixed held-out set of episodes that no strategy may pick, judged against the
 simulated crowd's labels for those episodes (the per-label majority of
 ``--truth-answers`` fresh simulated answers each). Prints the mean and a 95%
-interval (t, over seeds) at each budget, the area under each mean curve, the
-paired difference to random at the last budget, and the answers each strategy
-needs to reach random's final macro AUROC.
+interval (t, over seeds) at each budget, each strategy's paired difference to
+random at each budget, the area under each mean curve, and the answers each
+strategy needs to reach random's final macro AUROC (with a seed-bootstrap interval).
 
     .venv/bin/python benchmarks/bench_active.py [--quick] [--cache DIR] [--seeds 10]
+        [--strategies balanced margin lmu]
 
 The pool is simulated once (physics only, no video) into ``--cache`` and
 reused. The per-label models are the project's (``protocol_svm`` under the

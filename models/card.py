@@ -131,7 +131,7 @@ SIMULATED_BANNER = (
 
 
 ACTIVE_BIAS = (
-    "Answers chosen by a model are not a random sample of episodes: the cross-validated"
+    "Answers chosen by a strategy other than random are not a random sample of episodes: the cross-validated"
     " scores here are computed on them and are biased, by an amount and in a direction"
     " they cannot show (sampling bias; Dasgupta & Hsu, ICML 2008). Judge this model on a held-out set of episodes"
     " no strategy could pick (`survey next --held-out`), as `benchmarks/bench_active.py` does."

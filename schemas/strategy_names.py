@@ -8,6 +8,9 @@ from affordlake.errors import AffordlakeError
 
 STRATEGIES = ("random", "margin", "lmu", "balanced")
 DECISION_STRATEGIES = ("margin", "lmu")  # those that read the model's SVM decision values
+# balanced: the one strategy that reached random's final macro AUROC with <= 60% of its
+# answers in bench_active.py's full setting (51%, 20 seeds; docs/active-labeling.md)
+DEFAULT_STRATEGY = "balanced"
 DEFAULT_CAP = 10  # answers per episode (Sheng et al. 2008: repeated labels pay up to ~10)
 DEFAULT_DIVERSITY = 1.0
 

@@ -436,7 +436,7 @@ RESPONSE_SELECTIONS = TableSchema(
     name="response_selections",
     version=1,
     description="Which strategy chose the episode an answer is about (`survey next`): answers"
-    " chosen by a model are not a random sample of episodes. Answers without a row were not"
+    " chosen by a strategy other than random are not a random sample of episodes. Answers without a row were not"
     " chosen by `survey next`.",
     key=("response_id",),
     schema=pa.schema(
@@ -447,7 +447,7 @@ RESPONSE_SELECTIONS = TableSchema(
                 pa.string(),
                 "the selection file's id (sha256 of its content, first 16 hex digits)",
             ),
-            field("strategy", pa.string(), "random | margin | lmu"),
+            field("strategy", pa.string(), "random | margin | lmu | balanced"),
             field("score", pa.float64(), "the episode's score under the strategy"),
             field("answer", pa.string(), "first | another: the episode's first answer or not"),
         ]

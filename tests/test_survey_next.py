@@ -234,7 +234,7 @@ def test_the_selection_file_round_trips_and_refuses_edits(line, tmp_path, capsys
     assert main(["survey", "next", "--lake", str(lake), "--model", str(model), "--n", "2",
                  "--format", "json"]) == 0  # fmt: skip
     printed = json.loads(capsys.readouterr().out)
-    assert printed["strategy"] == "random" and len(printed["episodes"]) == 2  # the default
+    assert printed["strategy"] == "balanced" and len(printed["episodes"]) == 2  # the default
 
 
 def test_next_output_drives_the_simulated_crowd_and_the_web_queue(labelled_lake, tmp_path):
