@@ -50,6 +50,11 @@ def main() -> int:
     parser.add_argument("--rollouts", type=int, default=None, help="sim's budget (its default)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--feature-set",
+        default=None,
+        help="the classifier that scores a search's effects (default: select-action's)",
+    )
     args = parser.parse_args()
     lake = Lake(args.lake)
     tmp = tempfile.TemporaryDirectory()
@@ -88,7 +93,7 @@ def main() -> int:
                 t = time.perf_counter()
                 result = select_action(
                     model_dir, lake.root, obj, label, n=args.n, seed=args.seed, search=search,
-                    rollouts=args.rollouts, workers=args.workers,
+                    rollouts=args.rollouts, workers=args.workers, feature_set=args.feature_set,
                 )  # fmt: skip
                 wall = time.perf_counter() - t
                 top = np.array([a["action"] for a in result["actions"]], float)

@@ -125,6 +125,11 @@ SEARCHES = ("auto", "model", "sim")
 AUTO_MODEL_FROM = 1000
 
 
+# The classifier that scores each search's effects by default (docs/models.md, "Action
+# selection"): ``sim``'s effects are measured, so P(L | e); ``model``'s predicted, P(L | a, e).
+SCORED_BY = {"sim": "effects", "model": "combined"}
+
+
 def choose_search(search: str, episodes: int) -> tuple[str, str]:
     """(the search to run, why): ``auto`` by the lake's size, else as asked."""
     if search not in SEARCHES:
@@ -145,7 +150,7 @@ def select_action(
     seed: int = 0,
     verify: bool = False,
     trials: int | None = None,
-    feature_set: str = "combined",
+    feature_set: str | None = None,
     cem: CEMParams | None = None,
     progress: bool = False,
     search: str = "auto",
@@ -168,6 +173,7 @@ def select_action(
     objects, actions, effects, sim_params = _episodes(lake, model)
     _check_object(objects, object_id, lake, model)
     chosen, why = choose_search(search, len(objects))
+    feature_set = SCORED_BY[chosen] if feature_set is None else feature_set
     first = int(np.flatnonzero(objects == object_id)[0])
     low, high = search_box(model, actions, sim_params[first])
     head = {"object_id": object_id, "label": label, "feature_set": feature_set}
@@ -335,8 +341,9 @@ def _verify(
     """Run the chosen actions in PyBullet and judge them against the base rate of random ones.
 
     Both sets of episodes get seeds none of the lake's episodes of the object
-    and none of the search's rollouts had (``verify_seeds``), and run with the
-    lake's ``sim_params``.
+    and none of the search's rollouts had (``verify_seeds``), run with the
+    lake's ``sim_params``, and are judged by the crowd version that labelled
+    the lake (``lake_crowd_version``).
     """
 
     round_object = _is_round(lake, object_id)
@@ -408,7 +415,7 @@ def format_selection(result: dict) -> str:
         )
         for judge, key, name in (
             ("effect_classifier", "success_effect_classifier", "effect classifier"),
-            ("crowd", "success_crowd", "simulated crowd's perception"),
+            ("crowd", "success_crowd", f"simulated crowd ({v['crowd_version']}, the lake's)"),
         ):
             rate, b = v[key], base[judge]
             lift = v[f"lift_{judge}"]

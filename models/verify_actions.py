@@ -6,7 +6,11 @@
 2. The simulated crowd's perception, independent of the model: a panel of
    simulated people (``survey.crowd_model``) watches the episode's logged
    trajectory and contacts (``survey.perception``); the label is called true
-   when most of the panel perceives it.
+   when most of the panel perceives it. The panel is the crowd version that
+   labelled the lake (``lake_crowd_version``: its simulated answers'
+   ``responses.crowd_version``): a lake labelled by crowd ``image`` is judged
+   by what the video shows, one labelled by ``logged`` by the logged contacts,
+   so a lift never measures the gap between two crowds.
 
 The base rate uses the same two judges on ``BASE_RATE_EPISODES`` fresh
 physics-only random-action episodes of the object and the model's action
@@ -19,7 +23,6 @@ trained on or what the search already saw. Both run with the lake's
 
 from __future__ import annotations
 
-import json
 import zlib
 from dataclasses import dataclass, replace
 from functools import lru_cache
@@ -40,12 +43,14 @@ from affordlake.sim_logger.episode import (
     reach_error,
     run_episode,
 )
+from affordlake.sim_logger.mcap_writer import collision_metadata, episode_metadata
 from affordlake.sim_logger.objects import load_catalog, select
 from affordlake.sim_logger.reader import Contact, EpisodeLog
 from affordlake.sim_logger.robot import JOINT_NAMES, PARK_POSE
 from affordlake.sim_logger.scene import build, connect
-from affordlake.survey.crowd_model import draw_people, perceive
-from affordlake.survey.perception import cues_from_log
+from affordlake.survey.crowd import DEFAULT_CROWD_VERSION, check_crowd_version
+from affordlake.survey.crowd_model import draw_people, perceive_as, version_traits
+from affordlake.survey.perception import crowd_cues
 
 PANEL = 5  # simulated people per episode; the label needs a majority
 VERIFY_SEED_OFFSET = 1_000_003  # verification episodes draw yaws apart from the lake's
@@ -91,24 +96,46 @@ class Judged:
     crowd_says: bool
 
 
-def crowd_panel(seed: int):
+def lake_crowd_version(lake: Lake) -> str:
+    """The crowd version of the lake's simulated answers (``responses.crowd_version``).
 
-    return draw_people(np.random.default_rng([seed, 0xBA5E]), PANEL)
+    The one with the most answers where a lake holds both; the default
+    (``survey.crowd.DEFAULT_CROWD_VERSION``) where it holds none (people's answers
+    only, or none yet).
+    """
+    rows = run_sql(
+        lake,
+        "SELECT crowd_version, count(*) AS answers FROM responses"
+        " WHERE crowd_version IS NOT NULL GROUP BY crowd_version"
+        " ORDER BY answers DESC, crowd_version",
+    ).column("crowd_version")
+    return check_crowd_version(rows[0].as_py()) if len(rows) else DEFAULT_CROWD_VERSION
 
 
-def crowd_judges(cues, label: str, panel, seed: int, round_object: bool) -> bool:
-    """Does most of the panel perceive ``label`` in this episode?"""
+def crowd_panel(seed: int, version: str = DEFAULT_CROWD_VERSION):
+    """The ``PANEL`` simulated people of crowd ``version`` that judge verified episodes."""
+    people = draw_people(np.random.default_rng([seed, 0xBA5E]), PANEL)
+    return version_traits(people, version, seed)
+
+
+def crowd_judges(
+    cues, label: str, panel, seed: int, round_object: bool, version: str = DEFAULT_CROWD_VERSION
+) -> bool:
+    """Does most of the panel (crowd ``version``) perceive ``label`` in this episode?"""
 
     rng = np.random.default_rng([seed, zlib.crc32(cues.episode_id.encode())])
-    votes = sum(label in perceive(cues, person, rng, round_object) for person in panel)
+    votes = sum(label in perceive_as(version, cues, p, rng, round_object) for p in panel)
     return votes * 2 > len(panel)
 
 
-def _log_of(record, spec):
+def _log_of(record, spec, model):
     """An in-memory episode as the MCAP reader would return it (for the crowd's perception).
 
     The joints included: a grasp's cues (the fingers shut, on the object) come
     from their commands, so without them no one would see a pick or a lift.
+    The metadata is the MCAP's own (``episode_metadata``: the camera, the
+    collision centroid) and the hull's vertices are there, so crowd version
+    image sees what the video would show.
     """
 
     contacts = [
@@ -117,11 +144,7 @@ def _log_of(record, spec):
         for i in range(len(c.forces))
     ]
     return EpisodeLog(
-        metadata={
-            "episode_id": record.episode_id,
-            "object_id": record.object_id,
-            "object": json.dumps(spec.metadata()),
-        },
+        metadata=episode_metadata(record, spec.metadata(), "", collision_metadata(model)),
         times_s=np.asarray(record.times_s, float),
         object_poses=np.asarray(record.object_poses, float),
         ee_poses=np.asarray(record.ee_poses, float),
@@ -131,6 +154,7 @@ def _log_of(record, spec):
         joint_positions=np.asarray(record.joint_positions, float),
         joint_velocities=np.asarray(record.joint_velocities, float),
         joint_commands=np.asarray(record.joint_commands, float),
+        object_points=np.concatenate(model.parts),
     )
 
 
@@ -157,7 +181,7 @@ class Simulator:
         """
 
         rec = self._episode(action, seed, index, action_type)
-        return None if rec is None else (rec.effect, _log_of(rec, self.spec))
+        return None if rec is None else (rec.effect, _log_of(rec, self.spec, self.model))
 
     def rollout(self, action: np.ndarray | None, seed: int, index: int, action_type: str):
         """(the parameters run, effect) of one episode with no log kept, or None (see ``run``)."""
@@ -228,17 +252,20 @@ def verify_actions(
     progress: bool = False,
     sim_params: str | None = None,
     episode_seed: int | None = None,
+    crowd_version: str | None = None,
 ) -> dict:
     """Simulate each action ``trials`` times (new random yaws) and judge every episode.
 
     ``progress``: a bar over the episodes (seconds each); ``sim_params``: the
     lake's (JSON), else the defaults; ``episode_seed``: their seed
-    (``verify_seeds``), else ``VERIFY_SEED_OFFSET + seed``.
+    (``verify_seeds``), else ``VERIFY_SEED_OFFSET + seed``; ``crowd_version``:
+    the judging crowd's, else the lake's (``lake_crowd_version``).
     """
 
+    version = lake_crowd_version(lake) if crowd_version is None else crowd_version
     sim = Simulator(lake, object_id, model.action_frame, _params(sim_params))
     episode_seed = VERIFY_SEED_OFFSET + seed if episode_seed is None else episode_seed
-    panel = crowd_panel(seed)
+    panel = crowd_panel(seed, version)
     threshold = model.threshold(label, "effects")
     effect_hits = crowd_hits = ran = failed = 0
     per_action = []
@@ -262,7 +289,8 @@ def verify_actions(
                     effect, log = out
                     p = model.probabilities(model.no_action(), effect, "effects")[label][0]
                     by_effect = bool(p >= threshold)
-                    by_crowd = crowd_judges(cues_from_log(log), label, panel, seed, round_object)
+                    cues = crowd_cues(log, version)
+                    by_crowd = crowd_judges(cues, label, panel, seed, round_object, version)
                     hits[0] += by_effect
                     hits[1] += by_crowd
                     hits[2] += 1
@@ -275,6 +303,7 @@ def verify_actions(
     return {
         "episodes": ran,
         "episode_seed": episode_seed,
+        "crowd_version": version,
         "could_not_start": failed,
         "success_effect_classifier": effect_hits / ran if ran else None,
         "success_crowd": crowd_hits / ran if ran else None,
@@ -296,8 +325,10 @@ def _fresh_episodes(
     episode_seed: int,
     action_type: str,
     sim_params: str | None,
+    crowd_version: str,
 ):
-    """(effects, cues) of ``n`` new random episodes of ``action_type`` (physics only, not kept)."""
+    """(effects, cues as ``crowd_version`` sees them) of ``n`` new random episodes of
+    ``action_type`` (physics only, not kept)."""
 
     sim = Simulator(lake, object_id, frame, _params(sim_params))
     effects, cues = [], []
@@ -308,7 +339,7 @@ def _fresh_episodes(
             index += 1
             if out is not None:
                 effects.append(out[0])
-                cues.append(cues_from_log(out[1]))
+                cues.append(crowd_cues(out[1], crowd_version))
     finally:
         sim.close()
     return np.array(effects, float).reshape(-1, 7), cues
@@ -324,25 +355,28 @@ def base_rates(
     sim_params: str | None = None,
     episode_seed: int | None = None,
     episodes: int = BASE_RATE_EPISODES,
+    crowd_version: str | None = None,
 ) -> dict:
     """The label's rate on ``episodes`` fresh random-action episodes of the object, by both judges.
 
     Fresh, of the episode seed ``episode_seed`` (``verify_seeds``; else
     ``BASE_SEED_OFFSET + seed``): none of the lake's, whose labels the model
-    was fitted on.
+    was fitted on. The crowd: ``crowd_version``'s, else the lake's.
     """
     frame, action_type = model.action_frame, model.action_type
+    version = lake_crowd_version(lake) if crowd_version is None else crowd_version
     episode_seed = BASE_SEED_OFFSET + seed if episode_seed is None else episode_seed
     effects, cues = _fresh_episodes(
-        lake, object_id, frame, episodes, episode_seed, action_type, sim_params
+        lake, object_id, frame, episodes, episode_seed, action_type, sim_params, version
     )
     p = model.probabilities(model.no_action(), effects, "effects")[label]
-    panel = crowd_panel(seed)
-    crowd = [crowd_judges(c, label, panel, seed, round_object) for c in cues]
+    panel = crowd_panel(seed, version)
+    crowd = [crowd_judges(c, label, panel, seed, round_object, version) for c in cues]
     return {
         "episodes": len(effects),
         "fresh_episodes": len(effects),
         "episode_seed": episode_seed,
+        "crowd_version": version,
         "effect_classifier": float(np.mean(p >= model.threshold(label, "effects"))),
         "crowd": float(np.mean(crowd)) if crowd else None,
     }

@@ -33,7 +33,11 @@ from affordlake.schemas.action_types import action_of
 from affordlake.sim_logger.choices import RENDERERS
 from affordlake.sim_logger.collision import collision_model
 from affordlake.sim_logger.episode import EpisodeFailure, SimParams, episode_id, run_episode
-from affordlake.sim_logger.mcap_writer import episode_metadata, write_episode_mcap
+from affordlake.sim_logger.mcap_writer import (
+    collision_metadata,
+    episode_metadata,
+    write_episode_mcap,
+)
 from affordlake.sim_logger.objects import ObjectSpec, load_catalog, select
 from affordlake.sim_logger.reader import read_metadata
 from affordlake.sim_logger.render import Renderer
@@ -141,13 +145,7 @@ class _Worker:
             write_mp4(mp4, planes, self.params.fps)
             video_rel = self.lake.relative(mp4)
             packets = encode_annexb(planes, self.params.fps)
-        collision = {
-            "source": model.source,
-            "parts": len(model.parts),
-            "volume_m3": model.mass.volume_m3,
-            "centroid_in_mesh_m": [float(v) for v in model.mass.centroid],
-        }
-        meta = episode_metadata(rec, spec.metadata(), video_rel, collision)
+        meta = episode_metadata(rec, spec.metadata(), video_rel, collision_metadata(model))
         points = np.concatenate(model.parts)  # so the 3D view shows the object moving
         mesh = (spec.mesh.vertices, spec.mesh.faces)
         target = self.lake.episode_mcap(task.object_id, eid)

@@ -242,6 +242,16 @@ def episode_metadata(
     )
 
 
+def collision_metadata(model) -> dict:
+    """The ``collision`` key: the collision model's source, parts, volume and centroid."""
+    return {
+        "source": model.source,
+        "parts": len(model.parts),
+        "volume_m3": model.mass.volume_m3,
+        "centroid_in_mesh_m": [float(v) for v in model.mass.centroid],
+    }
+
+
 def robot_metadata() -> dict:
     """What a viewer needs to draw the arm: the URDF (and its files' sha256), the frame of
     each of its links, and the joints of the JointStates topics."""

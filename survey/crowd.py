@@ -23,20 +23,20 @@ from affordlake.ingest.responses import ingest_responses
 from affordlake.lake import Lake
 from affordlake.schemas.interchange import CROWD_VERSIONS, FIELDS
 from affordlake.schemas.vocabulary import GRASP_LABELS
+from affordlake.sim_logger.reader import read_episode
 from affordlake.survey.assign import next_episode
 from affordlake.survey.crowd_model import (
     answers_per_person,
     canonical,
-    draw_image_traits,
     draw_people,
     freeform,
     is_round,
-    perceive,
-    perceive_image,
+    perceive_as,
     tick,
+    version_traits,
 )
 from affordlake.survey.crowd_stats import CrowdStats, crowd_stats
-from affordlake.survey.perception import EpisodeCues, episode_cues
+from affordlake.survey.perception import EpisodeCues, crowd_cues
 from affordlake.survey.selection_file import Selection, read_selection
 from affordlake.survey.selection_record import record_selection
 from affordlake.survey.shown_vocabulary import load_labels
@@ -44,8 +44,8 @@ from affordlake.tables import read_table
 
 MAX_PER_PARTICIPANT = 10
 IMAGE, LOGGED = CROWD_VERSIONS  # the crowd versions (docs/simulated-crowd.md)
-# logged by default: select-action --verify judges with the logged cues, so a lake labelled
-# by the image crowd would be judged by another crowd than the one that labelled it.
+# logged by default (select-action --verify judges with the crowd version of the lake's own
+# simulated answers: models.verify_actions.lake_crowd_version)
 DEFAULT_CROWD_VERSION = LOGGED
 START = datetime(2025, 10, 9, 7, 30, tzinfo=UTC)  # a fixed clock: deterministic output
 
@@ -83,9 +83,8 @@ def check_crowd_version(version: str) -> str:
 
 
 def _cues(path: Path, version: str) -> EpisodeCues:
-    """An episode's cues as crowd ``version`` perceives it: ``logged`` counts every logged
-    contact point (its answers stay those of the same seed); ``image`` only touches."""
-    return episode_cues(path, touch_only=version != LOGGED, image=version == IMAGE)
+    """An episode's cues as crowd ``version`` perceives it (``perception.crowd_cues``)."""
+    return crowd_cues(read_episode(path), version)
 
 
 def load_cues(lake: Lake, version: str = DEFAULT_CROWD_VERSION) -> list[EpisodeCues]:
@@ -132,9 +131,7 @@ def crowd_rows(
     while sum(sizes) < responses:
         sizes.append(answers_per_person(rng, cap))
     sizes[-1] -= sum(sizes) - responses
-    people = draw_people(rng, len(sizes))
-    if version == IMAGE:
-        people = draw_image_traits(np.random.default_rng([seed, 0x1A6E]), people)
+    people = version_traits(draw_people(rng, len(sizes)), version, seed)
     counts: dict[str, int] = {}
     clock = START
     rows = []
@@ -149,10 +146,7 @@ def crowd_rows(
             counts[eid] = counts.get(eid, 0) + 1
             cue = by_id[eid]
             round_object = is_round((dims or {}).get(cue.object_id))
-            if version == IMAGE:
-                seen = perceive_image(cue, cue.image, person, rng, round_object)
-            else:
-                seen = perceive(cue, person, rng, round_object=round_object)
+            seen = perceive_as(version, cue, person, rng, round_object)
             seen -= unknown  # a grasp's labels where the lake's vocabulary lacks them
             chosen = canonical(seen, person, rng)
             ticked = tick(seen, chosen, person, rng, labels)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from affordlake.schemas.demographics import ROBOT_FAMILIARITY, SEX, YES_NO
+from affordlake.schemas.interchange import CROWD_VERSIONS
 from affordlake.survey.image_cues import ImageCues
 from affordlake.survey.perception import EpisodeCues
 
@@ -156,6 +157,28 @@ def draw_image_traits(rng: np.random.Generator, people: list[Person]) -> list[Pe
         replace(p, visible_px=log_uniform(*VISIBLE_PX), near_px=log_uniform(*NEAR_PX))
         for p in people
     ]
+
+
+def version_traits(people: list[Person], version: str, seed: int) -> list[Person]:
+    """``people`` as crowd ``version`` draws them: ``image`` adds pixel thresholds, from a
+    stream of ``seed`` of their own (``draw_image_traits``); ``logged`` keeps them as drawn."""
+    if version != CROWD_VERSIONS[0]:  # image
+        return people
+    return draw_image_traits(np.random.default_rng([seed, 0x1A6E]), people)
+
+
+def perceive_as(
+    version: str,
+    cues: EpisodeCues,
+    person: Person,
+    rng: np.random.Generator,
+    round_object: bool = False,
+) -> set[str]:
+    """The labels this person calls true as crowd ``version`` perceives (``image`` reads
+    ``cues.image``, what the video shows; ``logged`` the logged cues)."""
+    if version == CROWD_VERSIONS[0]:
+        return perceive_image(cues, cues.image, person, rng, round_object)
+    return perceive(cues, person, rng, round_object)
 
 
 def answers_per_person(rng: np.random.Generator, cap: int) -> int:

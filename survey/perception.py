@@ -16,8 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from affordlake.errors import AffordlakeError
 from affordlake.schemas.contact import is_touch
 from affordlake.schemas.episode_metadata import MetadataValueError, decode
+from affordlake.schemas.interchange import CROWD_VERSIONS
 from affordlake.schemas.primitives import FINGER_OPEN
 from affordlake.sim_logger.reader import read_episode
 from affordlake.survey.image_cues import ImageCues, image_cues
@@ -147,3 +149,19 @@ def episode_cues(path: Path, touch_only: bool = True, image: bool = False) -> Ep
     log = read_episode(Path(path))
     cues = cues_from_log(log, touch_only)
     return replace(cues, image=image_cues(log)) if image else cues
+
+
+def crowd_cues(log, version: str) -> EpisodeCues:
+    """Cues of ``log`` as crowd ``version`` perceives it (docs/simulated-crowd.md).
+
+    ``logged`` counts every logged contact point (its answers stay those of the
+    same seed); ``image`` only touches, and adds what the video shows. The one
+    reading both the crowd that labels a lake and ``select-action --verify`` use.
+    """
+    from dataclasses import replace
+
+    image, logged = CROWD_VERSIONS
+    if version not in CROWD_VERSIONS:
+        raise AffordlakeError(f"crowd version {version!r}: expected {' | '.join(CROWD_VERSIONS)}")
+    cues = cues_from_log(log, touch_only=version != logged)
+    return replace(cues, image=image_cues(log)) if version == image else cues

@@ -191,30 +191,47 @@ def test_start_clearance_tries_each_primitives_real_start(tmp_path):
     assert np.all((sweep.starts[:, 2] >= 0.03) & (sweep.starts[:, 2] <= 0.1))
 
 
-def test_verify_judges_a_grasp_from_the_cues_its_mcap_would_give(sim_episode, tmp_path):
+@pytest.mark.parametrize("version", ["logged", "image"])
+def test_verify_judges_a_grasp_from_the_cues_its_mcap_would_give(
+    sim_episode, sim_cache, tmp_path, version
+):
     """--verify's episodes are not written: the crowd must see in memory what the MCAP holds.
 
     A grasp that lifts the bottle: the fingers' commands make its grasp cues,
-    so the in-memory log must carry the joints as the MCAP does.
+    so the in-memory log must carry the joints as the MCAP does. Crowd
+    version image also reads the camera, the collision centroid and the hull's
+    vertices: the in-memory log must hold them as the MCAP batch writes does.
     """
     from dataclasses import asdict
 
     from affordlake.models.verify_actions import _log_of
+    from affordlake.sim_logger.collision import collision_model
     from affordlake.sim_logger.episode import SimParams
-    from affordlake.sim_logger.mcap_writer import episode_metadata, write_episode_mcap
+    from affordlake.sim_logger.mcap_writer import (
+        collision_metadata,
+        episode_metadata,
+        write_episode_mcap,
+    )
     from affordlake.sim_logger.objects import default_catalog
     from affordlake.sim_logger.reader import read_episode
-    from affordlake.survey.perception import cues_from_log
+    from affordlake.survey.perception import crowd_cues
 
     spec = next(s for s in default_catalog() if s.object_id == OBJECT)
+    model = collision_model(spec, sim_cache)
     action = [0.0, 0.0, spec.dimensions_m[2] - 0.03, -0.74, 0.1]  # a lift found by select-action
     rec = sim_episode(OBJECT, action=action, params=SimParams(video=False), action_type="grasp")
     path = tmp_path / "grasp.mcap"
-    write_episode_mcap(path, rec, [], episode_metadata(rec, spec.metadata(), "", {}))
-    from_mcap = asdict(cues_from_log(read_episode(path)))
-    in_memory = asdict(cues_from_log(_log_of(rec, spec)))
+    meta = episode_metadata(rec, spec.metadata(), "", collision_metadata(model))
+    write_episode_mcap(path, rec, [], meta, np.concatenate(model.parts))  # as simulate writes it
+    from_mcap = asdict(crowd_cues(read_episode(path), version))
+    in_memory = asdict(crowd_cues(_log_of(rec, spec, model), version))
     assert from_mcap["gripper_closed_s"] > 2.0 and from_mcap["gripped_s"] > 1.0
     assert from_mcap["lift_max_m"] > 0.05
+    assert (from_mcap["image"] is None) == (version == "logged")
+    if version == "image":
+        assert from_mcap["image"]["visible_px"] > 5.0  # the lift shows in the video
+        from_mcap |= {f"image_{k}": v for k, v in from_mcap.pop("image").items()}
+        in_memory |= {f"image_{k}": v for k, v in in_memory.pop("image").items()}
     assert in_memory.keys() == from_mcap.keys()
     for key, value in from_mcap.items():
         if isinstance(value, float):
