@@ -1,8 +1,8 @@
 """``select-action``: invert the labeling function to choose actions likely to get a label.
 
-Two searches for argmax_a E[P(L | a, e)] (``--search``, ``choose_search``):
-``sim`` simulates e in PyBullet with the lake's own parameters
-(``sim_search.py``); ``model`` predicts it, as follows. ``auto`` takes
+Two searches for argmax_a E[P(L | ., e)] (``--search``, ``choose_search``):
+``sim`` simulates e in PyBullet with the lake's own parameters and scores it
+with P(L | e) (``sim_search.py``); ``model`` predicts it, as follows. ``auto`` takes
 ``sim`` below ``AUTO_MODEL_FROM`` episodes, where no forward model has enough.
 
 ``model``: argmax_a P(clear | a) E[P(L | a, e)] with e ~ forward model(object, a),
@@ -203,7 +203,8 @@ def _by_simulation(
     lake, model, object_id, label, low, high, sim_params, n, seed, feature_set, rollouts,
     workers, ray_address, progress,
 ) -> dict:  # fmt: skip
-    """``--search sim``: rollouts in PyBullet, scored by P(label | a, e) (``sim_search.py``)."""
+    """``--search sim``: rollouts in PyBullet, scored by ``feature_set``'s P(label | .)
+    (``sim_search.py``)."""
 
     found = simulate_search(
         lake, model, object_id, label, low, high, sim_params,

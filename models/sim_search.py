@@ -7,7 +7,18 @@ search runs each candidate action in PyBullet, physics only, with the lake's
 own ``sim_params`` (frame, cubes, clearance, timing, primitives), the object
 yawed as the lake's episodes were (each rollout is an episode of its own
 seed and index: the yaw comes from ``episode_rng``), and scores each
-rollout's measured effect with the labeling function P(label | a, e).
+rollout's measured effect with the effects-only labeling function
+P(label | e) (``feature_set``, default ``effects``).
+
+Why P(label | e) and not P(label | a, e): the crowd labels what happened,
+which the effect measures and the action only causes; given a simulated
+effect, the action's features add what they correlated with in the lake's
+few episodes, and a search that chooses the action exploits exactly that (a
+pass near the object scored "touch" although it moved nothing). On held-out
+episodes the demo lake's combined classifier is near chance (grouped-fold
+macro AUROC 0.58, actions 0.53) and the effects-only one is not (0.83), and
+every candidate is an action the lake never ran (docs/models.md, "Action
+selection").
 
 The cross-entropy method over rollouts:
 
@@ -18,7 +29,7 @@ The cross-entropy method over rollouts:
 2. Later rounds sample a Gaussian refit to the best candidates, clipped to
    the search box (``select.search_box``); a start that meets the object at
    a yaw cannot run there and scores 0 for that yaw, as it would for a user.
-3. A candidate's expected score is its rollouts' mean P(label | a, e),
+3. A candidate's expected score is its rollouts' mean P(label | e),
    shrunk towards the search's overall mean by ``PRIOR_ROLLOUTS`` pseudo
    rollouts, so that one lucky yaw does not win.
 
@@ -89,7 +100,7 @@ class SimSearch:
     """Every candidate tried, its rollouts' scores, and the search's record."""
 
     candidates: np.ndarray  # (m, model's action features)
-    scores: list[list[float]]  # per candidate, one P(label | a, e) per rollout (0: no start)
+    scores: list[list[float]]  # per candidate, one P(label | e) per rollout (0: no start)
     effects: list[list[np.ndarray]]  # per candidate, the effects of the rollouts that ran
     seed: int  # the rollouts' episode seed
     rollouts: int
@@ -243,7 +254,7 @@ def simulate_search(
     sim_params_json: str,
     rollouts: int = DEFAULT_ROLLOUTS,
     seed: int = 0,
-    feature_set: str = "combined",
+    feature_set: str = "effects",
     workers: int = 1,
     ray_address: str | None = None,
     progress: bool = False,

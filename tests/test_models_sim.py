@@ -94,6 +94,7 @@ def test_select_action_by_simulation_verifies_on_seeds_of_its_own(labelled, caps
         "asked": "auto",
         "why": "auto: 18 episodes < 1000, too few to learn effects from",
     }
+    assert result["feature_set"] == "effects"  # sim scores its rollouts by P(label | e)
     r = result["rollouts"]
     assert r["episodes"] == 6 and r["candidates"] == 2 and not r["written_to_lake"]
     for a in result["actions"]:
@@ -104,10 +105,12 @@ def test_select_action_by_simulation_verifies_on_seeds_of_its_own(labelled, caps
     used = {v["seeds"]["verify"], v["seeds"]["base_rate"]}
     assert len(used) == 2 and not used & (lake_seeds | {r["seed"]})
     assert v["episode_seed"] == v["seeds"]["verify"]
+    assert v["crowd_version"] == v["base_rate"]["crowd_version"] == "logged"  # the lake's
     assert v["base_rate"]["episode_seed"] == v["seeds"]["base_rate"]
     assert set(v["seeds"]["disjoint_from"]) == lake_seeds | {r["seed"]}
     text = format_selection(result)
     assert "disjoint from the lake's and the search's" in text and "search: sim (auto" in text
+    assert "simulated crowd (logged, the lake's)" in text
     assert len(list(lake.glob("episodes/**/*.mcap"))) == 18  # no rollout was written
 
 

@@ -18,13 +18,21 @@ from affordlake.models.features import ACTION_FEATURES
 
 @dataclass(frozen=True)
 class PushedAlongX:
-    """A labeling function in closed form: P(pushed | a, e) = sigmoid((dx - 2 cm) / 5 mm)."""
+    """A labeling function in closed form: P(pushed | e) = sigmoid((dx - 2 cm) / 5 mm).
+
+    Its classifiers that read the action are a lure, as a small lake's can be:
+    they call "pushed" the lines that move towards -x, which can never push the
+    object along +x. A search that scores rollouts with them chooses those.
+    """
 
     action_frame: str = "support"
     action_type: str = "line"
     action_features: tuple[str, ...] = ACTION_FEATURES
 
-    def probabilities(self, action, effect, feature_set: str = "combined") -> dict:
+    def probabilities(self, action, effect, feature_set: str = "effects") -> dict:
+        if feature_set != "effects":
+            a = np.atleast_2d(np.asarray(action, float))
+            return {"pushed": 1.0 / (1.0 + np.exp(-(a[:, 0] - a[:, 3] - 0.05) / 0.01))}
         dx = np.atleast_2d(np.asarray(effect, float))[:, 0]
         return {"pushed": 1.0 / (1.0 + np.exp(-(dx - 0.02) / 0.005))}
 
@@ -50,6 +58,7 @@ def _lake(tmp_path, params, objects=("025_mug",), episodes=1):
 
 @pytest.mark.slow
 def test_sim_search_chooses_actions_whose_effects_score_above_random_ones(tmp_path):
+    """By default the rollouts are scored by P(pushed | e): the action-reading lure is ignored."""
     from affordlake.models.select import _episodes, search_box
     from affordlake.models.sim_search import simulate_search
     from affordlake.models.verify_actions import Simulator
@@ -72,7 +81,10 @@ def test_sim_search_chooses_actions_whose_effects_score_above_random_ones(tmp_pa
         sim.close()
 
     def scores(outs):
-        return [0.0 if o is None else model.probabilities(None, o[1])["pushed"][0] for o in outs]
+        return [
+            0.0 if o is None else model.probabilities(None, o[1], "effects")["pushed"][0]
+            for o in outs
+        ]
 
     assert np.mean(scores(chosen)) > np.mean(scores(random)) + 0.25
 
