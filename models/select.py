@@ -1,8 +1,8 @@
 """``select-action``: invert the labeling function to choose actions likely to get a label.
 
-Two searches for argmax_a E[P(L | a, e)] (``--search``, ``choose_search``):
-``sim`` simulates e in PyBullet with the lake's own parameters
-(``sim_search.py``); ``model`` predicts it, as follows. ``auto`` takes
+Two searches for argmax_a E[P(L | ., e)] (``--search``, ``choose_search``):
+``sim`` simulates e in PyBullet with the lake's own parameters and scores it
+with P(L | e) (``sim_search.py``); ``model`` predicts it, as follows. ``auto`` takes
 ``sim`` below ``AUTO_MODEL_FROM`` episodes, where no forward model has enough.
 
 ``model``: argmax_a P(clear | a) E[P(L | a, e)] with e ~ forward model(object, a),
@@ -126,6 +126,11 @@ SEARCHES = ("auto", "model", "sim")
 AUTO_MODEL_FROM = 1000
 
 
+# The classifier that scores each search's effects by default (docs/models.md, "Action
+# selection"): ``sim``'s effects are measured, so P(L | e); ``model``'s predicted, P(L | a, e).
+SCORED_BY = {"sim": "effects", "model": "combined"}
+
+
 def choose_search(search: str, episodes: int) -> tuple[str, str]:
     """(the search to run, why): ``auto`` by the lake's size, else as asked."""
     if search not in SEARCHES:
@@ -146,7 +151,7 @@ def select_action(
     seed: int = 0,
     verify: bool = False,
     trials: int | None = None,
-    feature_set: str = "combined",
+    feature_set: str | None = None,
     cem: CEMParams | None = None,
     progress: bool = False,
     search: str = "auto",
@@ -169,6 +174,7 @@ def select_action(
     objects, actions, effects, sim_params = _episodes(lake, model)
     _check_object(objects, object_id, lake, model)
     chosen, why = choose_search(search, len(objects))
+    feature_set = SCORED_BY[chosen] if feature_set is None else feature_set
     first = int(np.flatnonzero(objects == object_id)[0])
     low, high = search_box(model, actions, sim_params[first])
     head = {"object_id": object_id, "label": label, "feature_set": feature_set}
@@ -198,7 +204,8 @@ def _by_simulation(
     lake, model, object_id, label, low, high, sim_params, n, seed, feature_set, rollouts,
     workers, ray_address, progress,
 ) -> dict:  # fmt: skip
-    """``--search sim``: rollouts in PyBullet, scored by P(label | a, e) (``sim_search.py``)."""
+    """``--search sim``: rollouts in PyBullet, scored by ``feature_set``'s P(label | .)
+    (``sim_search.py``)."""
 
     found = simulate_search(
         lake, model, object_id, label, low, high, sim_params,
@@ -337,8 +344,9 @@ def _verify(
     """Run the chosen actions in PyBullet and judge them against the base rate of random ones.
 
     Both sets of episodes get seeds none of the lake's episodes of the object
-    and none of the search's rollouts had (``verify_seeds``), and run with the
-    lake's ``sim_params``.
+    and none of the search's rollouts had (``verify_seeds``), run with the
+    lake's ``sim_params``, and are judged by the crowd version that labelled
+    the lake (``lake_crowd_version``).
     """
 
     round_object = _is_round(lake, object_id)
@@ -410,7 +418,7 @@ def format_selection(result: dict) -> str:
         )
         for judge, key, name in (
             ("effect_classifier", "success_effect_classifier", "effect classifier"),
-            ("crowd", "success_crowd", "simulated crowd's perception"),
+            ("crowd", "success_crowd", f"simulated crowd ({v['crowd_version']}, the lake's)"),
         ):
             rate, b = v[key], base[judge]
             lift = v[f"lift_{judge}"]
