@@ -26,7 +26,7 @@ from affordlake.errors import AffordlakeError
 DOWN = "down"
 FORWARD = "forward"
 TOOL_ORIENTATIONS = (DOWN, FORWARD)
-DEFAULT_TOOL_ORIENTATION = DOWN
+DEFAULT_TOOL_ORIENTATION = FORWARD
 LEGACY_TOOL_ORIENTATION = DOWN  # episodes that record none
 # xyzw: pointing down is 180 deg about x; forward, +90 deg about y (tool z -> world +x).
 TOOL_QUATS = {

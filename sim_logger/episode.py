@@ -45,7 +45,7 @@ from affordlake.sim_logger.scene import GRAVITY, TIMESTEP, build
 # The lowest the tool point may go, world z: the fingertips' collision boxes
 # reach 11 mm below panda_grasptarget (getAABB; tests/test_sim_action_frame.py),
 # so this keeps them ~9 mm off the table.
-MIN_TOOL_HEIGHT_M = 0.02  # schemas/tool_orientation.py's for ``down``
+MIN_TOOL_HEIGHT_M = MIN_TOOL_HEIGHTS_M[DEFAULT_TOOL_ORIENTATION]  # the default tool's
 
 
 class EpisodeFailure(Exception):

@@ -14,6 +14,7 @@ from affordlake.cli import main
 from affordlake.errors import AffordlakeError
 from affordlake.lake import Lake
 from affordlake.schemas.contact import TOUCH_FORCE_N, is_touch
+from affordlake.schemas.tool_orientation import DOWN
 
 # Seed 0's mug episode 8: the fingers stay within the contact margin of the mug for
 # hundreds of steps, every point at 0.0 N, and the mug does not move.
@@ -46,7 +47,7 @@ def test_zero_force_manifold_points_do_not_count_as_contact(sim_episode, tmp_pat
     from affordlake.sim_logger.reader import read_episode
     from affordlake.survey.perception import cues_from_log
 
-    rec = sim_episode(*MANIFOLD_ONLY, params=SimParams(video=False))
+    rec = sim_episode(*MANIFOLD_ONLY, params=SimParams(video=False).for_tool(DOWN))  # as recorded
     forces = np.concatenate([c.forces for c in rec.contacts])
     assert len(rec.contacts) > 100 and np.all(forces == 0.0)  # points, but no force
     assert np.linalg.norm(rec.effect[:3]) < 1e-4  # and the mug did not move
@@ -58,7 +59,7 @@ def test_zero_force_manifold_points_do_not_count_as_contact(sim_episode, tmp_pat
     assert not touch.any_contact and touch.contact_s == 0.0 and touch.max_force_n == 0.0
     assert cues_from_log(log, touch_only=False).any_contact  # crowd version logged's reading
 
-    pushed = sim_episode(*PUSHED, params=SimParams(video=False))
+    pushed = sim_episode(*PUSHED, params=SimParams(video=False).for_tool(DOWN))
     _, row = _row(_written(pushed, tmp_path))
     assert row["any_contact"] is True and row["max_normal_force_n"] > 1.0
     assert cues_from_log(read_episode(_written(pushed, tmp_path))).any_contact

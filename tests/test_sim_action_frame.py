@@ -9,12 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from affordlake.sim_logger.episode import MIN_TOOL_HEIGHT_M, EpisodeFailure, SimParams
+from affordlake.schemas.tool_orientation import DOWN, MIN_TOOL_HEIGHTS_M
+from affordlake.sim_logger.episode import EpisodeFailure, SimParams
 
 # Each test simulates episodes (a few seconds each on 2 cores): `make test` runs them.
 pytestmark = pytest.mark.slow
 
-PHYSICS = SimParams(video=False)
+# the tool pointing down: the reference episodes were recorded so, and the heights are its
+PHYSICS = SimParams(video=False).for_tool(DOWN)
+MIN_TOOL_HEIGHT_M = MIN_TOOL_HEIGHTS_M[DOWN]
 CENTROID = replace(PHYSICS, action_frame="centroid")
 # Actions and effects of episodes simulated by main before the support frame
 # existed (seed 0, physics only): the centroid frame must give them again.

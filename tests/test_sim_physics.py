@@ -7,11 +7,13 @@ import pytest
 
 from affordlake.ingest.effect_measures import rotation_deg
 from affordlake.rotations import canonical, quat_mul
+from affordlake.schemas.tool_orientation import DOWN
 from affordlake.sim_logger.episode import SimParams
 from affordlake.sim_logger.poses import effect
 
 # These actions are written from the object's centroid (the frame before schema 3).
-CENTROID = SimParams(video=False, action_frame="centroid")
+# the centroid frame is the frame of every episode before schema 3, and they pointed down
+CENTROID = SimParams(video=False, action_frame="centroid").for_tool(DOWN)
 
 
 @pytest.mark.slow

@@ -13,11 +13,14 @@ from affordlake.errors import AffordlakeError
 from affordlake.ingest.effect_measures import rotation_deg
 from affordlake.schemas.action_types import ACTION_TYPES, action_of, parse_action_types
 from affordlake.schemas.primitives import GraspSpace
+from affordlake.schemas.tool_orientation import DOWN
 from affordlake.sim_logger.actions import draw_yaw, episode_rng
 from affordlake.sim_logger.episode import SimParams
 from affordlake.sim_logger.objects import default_catalog
 
-PHYSICS = SimParams(video=False)
+# the tool pointing down, as the primitives were written (and the paper line's bytes pinned);
+# forward is tests/test_sim_tool_orientation.py's
+PHYSICS = SimParams(video=False).for_tool(DOWN)
 MUSTARD = "006_mustard_bottle"
 SUGAR = "004_sugar_box"
 FINGERS = slice(7, 9)  # panda_finger_joint1, 2 in the joint arrays

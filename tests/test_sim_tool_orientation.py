@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from affordlake.schemas.tool_orientation import FORWARD, TOOL_QUATS, tool_orientation_of
+from affordlake.schemas.tool_orientation import DOWN, FORWARD, TOOL_QUATS, tool_orientation_of
 from affordlake.sim_logger.episode import SimParams
 
 
@@ -26,6 +26,6 @@ def test_forward_low_push_moves_the_sugar_box_along_x(sim_episode):
     sim = rec.params.to_json()
     assert tool_orientation_of(json.dumps(sim)) == FORWARD
     assert sim["min_tool_height_m"] == 0.045
-    down = SimParams(video=False).to_json()
+    down = SimParams(video=False).for_tool(DOWN).to_json()
     assert "tool_orientation" not in down and tool_orientation_of(down) == "down"  # bytes kept
     assert TOOL_QUATS[FORWARD][1] == pytest.approx(np.sqrt(0.5))

@@ -49,15 +49,17 @@ def test_crowd_matches_the_papers_numbers(crowd_lake):
 
 @pytest.mark.slow
 def test_crowd_matches_every_paper_number_on_centroid_frame_episodes(tmp_path):
-    """The frame the crowd was calibrated on: the episode-dependent targets hold too."""
+    """The episodes the crowd was calibrated on (centroid frame, the tool pointing down, as
+    every episode before schema 3), and its logged perception: every target holds."""
+    from affordlake.schemas.tool_orientation import DOWN
     from affordlake.sim_logger.batch import simulate
     from affordlake.sim_logger.episode import SimParams
 
     lake = tmp_path / "lake"
-    params = SimParams(action_frame="centroid")
+    params = SimParams(action_frame="centroid").for_tool(DOWN)
     simulate(lake, episodes_per_object=2, video=False, workers=2, progress=False, params=params)
     ingest_episodes(lake)
-    summary = simulate_crowd(lake, responses=448, seed=0)
+    summary = simulate_crowd(lake, responses=448, seed=0, crowd_version=LOGGED)
     print("\n" + format_stats(summary.stats))
     assert summary.stats.problems() == []
 
