@@ -4,14 +4,13 @@ The paper (Sec. IV-B): the Robotiq gripper is "held in a fixed open position
 for this study), mounted at a 90 degree angle so it is parallel to the ground
 plane". Two readings, both run:
 
-- ``down``: the tool points straight down (-z), fingers spread along y: a
-  +x line sweeps the open hand like a paddle. Every episode before this
-  option, and the default (see docs/episode-format.md for why);
-- ``forward``: the gripper parallel to the ground, pointing along the action
-  frame's +x (the approach axis), fingers spread along y: the sentence read
-  literally. The hand is 7.1 cm thick across its fingers' plane, so its
+- ``forward`` (the default, docs/episode-format.md says why): the gripper
+  parallel to the ground, pointing along the action frame's +x (the approach
+  axis), fingers spread along y: the sentence read literally. The hand is 7.1 cm thick across its fingers' plane, so its
   lowest point sits 3.56 cm below the tool point (getAABB, against 1.13 cm
-  pointing down) and the table clearance is raised to match.
+  pointing down) and the table clearance is raised to match;
+- ``down``: the tool points straight down (-z), fingers spread along y: a
+  +x line sweeps the open hand like a paddle. Every episode before 0.3.0.
 
 An episode records it in ``sim_params`` (``SimParams.tool_orientation``),
 as it records the action frame; one that records none pointed ``down``.

@@ -102,9 +102,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--tool-orientation",
         choices=TOOL_ORIENTATIONS,
         default=DEFAULT_TOOL_ORIENTATION,
-        help="where the open gripper points in a line, poke or sweep: down (default, every"
-        " episode before it) or forward (parallel to the table along the action's +x, the"
-        " paper's 'parallel to the ground plane' read literally; table clearance 4.5 cm)",
+        help="where the open gripper points in a line, poke or sweep: forward (default:"
+        " parallel to the table along the action's +x, the paper's 'parallel to the ground"
+        " plane'; table clearance 4.5 cm) or down (every episode before 0.3.0)",
     )
     p.add_argument(
         "--actions",
