@@ -11,6 +11,7 @@ SOURCES = ("simulated", "web", "mturk", "in_the_wild")
 # Which simulated crowd answered (survey/crowd.py): ``image`` perceives what the video
 # shows, ``logged`` the logged physics (every simulated answer before it). Null for people.
 CROWD_VERSIONS = ("image", "logged")
+DEFAULT_CROWD_VERSION = "image"  # what the video shows (docs/simulated-crowd.md)
 TRUE_WORDS = ("true", "yes", "1")
 FALSE_WORDS = ("false", "no", "0")
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from affordlake.cli_args import add_lake, add_report_format, add_summary, print_summary
 from affordlake.errors import AffordlakeError
-from affordlake.schemas.interchange import CROWD_VERSIONS, SOURCES
+from affordlake.schemas.interchange import CROWD_VERSIONS, DEFAULT_CROWD_VERSION, SOURCES
 from affordlake.survey.deploy_commands import register_deploy
 
 
@@ -67,11 +67,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--crowd-version",
         choices=CROWD_VERSIONS,
-        default="logged",
-        help="who perceives: logged (the logged physics, as every simulated answer before;"
-        " select-action --verify judges with it) or image (what the video shows: pixels moved"
-        " and not hidden by the arm); recorded in responses.crowd_version"
-        " (docs/simulated-crowd.md)",
+        default=DEFAULT_CROWD_VERSION,
+        help="who perceives: image (default: what the video shows, pixels moved and not"
+        " hidden by the arm) or logged (the logged physics, as every simulated answer before"
+        " 0.3.0); recorded in responses.crowd_version, and select-action --verify judges with"
+        " the lake's (docs/simulated-crowd.md)",
     )
     add_summary(p)
     p.set_defaults(func=_simulate)

@@ -21,7 +21,7 @@ from affordlake.errors import AffordlakeError
 from affordlake.ingest.episodes import ingest_episodes
 from affordlake.ingest.responses import ingest_responses
 from affordlake.lake import Lake
-from affordlake.schemas.interchange import CROWD_VERSIONS, FIELDS
+from affordlake.schemas.interchange import CROWD_VERSIONS, DEFAULT_CROWD_VERSION, FIELDS
 from affordlake.schemas.vocabulary import GRASP_LABELS
 from affordlake.sim_logger.reader import read_episode
 from affordlake.survey.assign import next_episode
@@ -44,9 +44,6 @@ from affordlake.tables import read_table
 
 MAX_PER_PARTICIPANT = 10
 IMAGE, LOGGED = CROWD_VERSIONS  # the crowd versions (docs/simulated-crowd.md)
-# logged by default (select-action --verify judges with the crowd version of the lake's own
-# simulated answers: models.verify_actions.lake_crowd_version)
-DEFAULT_CROWD_VERSION = LOGGED
 START = datetime(2025, 10, 9, 7, 30, tzinfo=UTC)  # a fixed clock: deterministic output
 
 

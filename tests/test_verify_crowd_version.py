@@ -93,16 +93,16 @@ def test_verify_and_the_base_rate_judge_with_the_lakes_crowd_version(tmp_path):
                         progress=False).failed  # fmt: skip
     ingest_episodes(root)
     lake = Lake.of(root)
-    assert lake_crowd_version(lake) == "logged"  # no answers yet: the default crowd
-    simulate_crowd(root, responses=4, seed=0, crowd_version="image")
-    assert lake_crowd_version(lake) == "image"
+    assert lake_crowd_version(lake) == "image"  # no answers yet: the default crowd
+    simulate_crowd(root, responses=4, seed=0, crowd_version="logged")
+    assert lake_crowd_version(lake) == "logged"
     model = TravelledFar()
     action = np.array([-0.12, 0.0, 0.05, 0.05, 0.0, 0.05])  # through the mug along +x
     checked = verify_actions(lake, model, "025_mug", "move", action[None, :], 2, 0, False)
     base = base_rates(lake, model, "025_mug", "move", 0, False, episodes=2)
-    assert checked["crowd_version"] == "image" and base["crowd_version"] == "image"
+    assert checked["crowd_version"] == "logged" and base["crowd_version"] == "logged"
     asked = verify_actions(lake, model, "025_mug", "move", action[None, :], 2, 0, False,
-                           crowd_version="logged")  # fmt: skip
-    assert asked["crowd_version"] == "logged"
-    simulate_crowd(root, responses=8, seed=1)  # more answers from crowd logged: the majority
-    assert lake_crowd_version(lake) == "logged"
+                           crowd_version="image")  # fmt: skip
+    assert asked["crowd_version"] == "image"
+    simulate_crowd(root, responses=8, seed=1)  # more answers from crowd image: the majority
+    assert lake_crowd_version(lake) == "image"
