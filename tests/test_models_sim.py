@@ -105,12 +105,12 @@ def test_select_action_by_simulation_verifies_on_seeds_of_its_own(labelled, caps
     used = {v["seeds"]["verify"], v["seeds"]["base_rate"]}
     assert len(used) == 2 and not used & (lake_seeds | {r["seed"]})
     assert v["episode_seed"] == v["seeds"]["verify"]
-    assert v["crowd_version"] == v["base_rate"]["crowd_version"] == "logged"  # the lake's
+    assert v["crowd_version"] == v["base_rate"]["crowd_version"] == "image"  # the lake's
     assert v["base_rate"]["episode_seed"] == v["seeds"]["base_rate"]
     assert set(v["seeds"]["disjoint_from"]) == lake_seeds | {r["seed"]}
     text = format_selection(result)
     assert "disjoint from the lake's and the search's" in text and "search: sim (auto" in text
-    assert "simulated crowd (logged, the lake's)" in text
+    assert "simulated crowd (image, the lake's)" in text
     assert len(list(lake.glob("episodes/**/*.mcap"))) == 18  # no rollout was written
 
 
@@ -155,10 +155,14 @@ def test_start_clearance_is_learned_from_pybullet_tries(tmp_path):
 
     from affordlake.lake import Lake
     from affordlake.models.clearance import ClearanceParams, fit_clearance
+    from affordlake.schemas.tool_orientation import DOWN, FORWARD
+    from affordlake.sim_logger.episode import SimParams
 
     low, high = np.array([-0.15, -0.1, 0.0]), np.array([0.05, 0.1, 0.2])
     params = ClearanceParams(samples=300)
-    clearance = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params)
+    down = json.dumps(SimParams(video=False).for_tool(DOWN).to_json())
+    clearance = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params,
+                              sim_params=down)  # fmt: skip
     assert 0.2 < clearance.share < 0.98  # the start box reaches into the mug, not everywhere
     inside, above, far = clearance.probability(
         [[0.0, 0.0, 0.04], [0.0, 0.0, 0.19], [-0.15, 0.0, 0.19]]
@@ -166,17 +170,16 @@ def test_start_clearance_is_learned_from_pybullet_tries(tmp_path):
     assert inside == 0.0 and above == 1.0 and far == 1.0
     low_tries = clearance.starts[:, 2] < 0.02  # below the table clearance: never starts
     assert low_tries.sum() > 10 and not clearance.clear[low_tries].any()
-    again = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params)
+    again = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params,
+                          sim_params=down)  # fmt: skip
     assert np.array_equal(again.clear, clearance.clear)
     # the same numbers from the centroid (4 cm higher): the bottom of the box clears
-    centroid = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "centroid", params)
+    centroid = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "centroid", params,
+                             sim_params=down)  # fmt: skip
     far_low = (centroid.starts[:, 2] < 0.02) & (centroid.starts[:, 0] < -0.1)
     assert far_low.sum() > 3 and centroid.clear[far_low].all()
     # the lake's sim_params pose the hand: pointing forward it reaches 3.6 cm below the tool
     # point, so the table clearance is 4.5 cm and the starts between 2 and 4.5 cm never run
-    from affordlake.schemas.tool_orientation import FORWARD
-    from affordlake.sim_logger.episode import SimParams
-
     forward_params = json.dumps(SimParams(video=False).for_tool(FORWARD).to_json())
     forward = fit_clearance(Lake(tmp_path), "025_mug", low, high, 0, "support", params,
                             sim_params=forward_params)  # fmt: skip

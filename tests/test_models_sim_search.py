@@ -66,8 +66,10 @@ def test_sim_search_chooses_actions_whose_effects_score_above_random_ones(tmp_pa
     from affordlake.models.verify_actions import Simulator
     from affordlake.sim_logger.episode import SimParams
 
-    lake = _lake(tmp_path, SimParams())
-    model = PushedAlongX()
+    # the tool pointing down: random lines push the mug less often (pointing forward, 0.6 of
+    # them do), so the search has room to beat them by a clear margin
+    lake = _lake(tmp_path, SimParams().for_tool("down"))
+    model = PushedAlongX(tool_orientation="down")
     _, actions, _, sim_params = _episodes(lake, model)
     low, high = search_box(model, actions, sim_params[0])
     found = simulate_search(

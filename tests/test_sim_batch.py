@@ -95,7 +95,8 @@ def test_killed_run_resumes_without_duplicate_or_partial_file(tmp_path):
 @pytest.mark.slow
 def test_failing_episode_is_reported_and_batch_goes_on(tmp_path):
     # A start cube 1.4 m long reaches behind the robot's base: those starts are unreachable.
-    wide = SimParams(action_space=ActionSpace(start_size=(1.4, 0.2, 0.2)))
+    # pointing down (pointing forward, the arm reaches round to every start of these 6)
+    wide = SimParams(action_space=ActionSpace(start_size=(1.4, 0.2, 0.2))).for_tool("down")
     result = simulate(
         tmp_path / "lake",
         objects=["004_sugar_box"],

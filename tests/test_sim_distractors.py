@@ -104,14 +104,15 @@ def test_no_distractors_leaves_the_scene_and_draws_alone(pool, sim_episode):
 
 @pytest.mark.slow
 def test_target_pushed_into_a_distractor_is_logged_per_object(pool, sim_episode, tmp_path):
-    """Seed 0, sugar box 0, two distractors: the box is pushed into the mustard bottle."""
+    """Seed 0, sugar box 0, two distractors, the tool down: the box is pushed into the mustard
+    bottle."""
     simulate(
         tmp_path,
         objects=["004_sugar_box"],
         episodes_per_object=1,
         video=False,
         progress=False,
-        params=SimParams(distractors=2),
+        params=SimParams(distractors=2).for_tool("down"),
     )
     path = Lake(tmp_path).episode_mcap("004_sugar_box", "004_sugar_box-s0-0000")
     meta = read_metadata(path)

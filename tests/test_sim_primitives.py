@@ -260,7 +260,14 @@ def test_the_paper_line_keeps_its_bytes(tmp_path):
     from affordlake.lake import Lake
     from affordlake.sim_logger.batch import simulate
 
-    simulate(tmp_path, objects=[SUGAR], episodes_per_object=1, video=False, progress=False)
+    simulate(
+        tmp_path,
+        objects=[SUGAR],
+        episodes_per_object=1,
+        video=False,
+        progress=False,
+        params=PHYSICS,
+    )  # pointing down, as the digest was taken
     path = Lake(tmp_path).episode_mcap(SUGAR, f"{SUGAR}-s0-0000")
     assert _content_digest(path) == PAPER_LINE_DIGEST
 

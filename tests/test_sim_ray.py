@@ -256,7 +256,8 @@ def test_failed_episodes_and_progress_bar_fed_by_ray_tasks(tmp_path, ray_cluster
     from affordlake.sim_logger.episode import SimParams
 
     # a start cube reaching behind the robot's base: some starts are unreachable (IK failure)
-    wide = SimParams(action_space=ActionSpace(start_size=(1.4, 0.2, 0.2)))
+    # pointing down (pointing forward, the arm reaches round to every start of these 6)
+    wide = SimParams(action_space=ActionSpace(start_size=(1.4, 0.2, 0.2))).for_tool("down")
     result = simulate(
         tmp_path / "lake", objects=["004_sugar_box"], episodes_per_object=6, video=False,
         progress=True, params=wide, executor=RayExecutor(),

@@ -144,9 +144,10 @@ def test_agreement_on_the_crowd(crowd_lake, tmp_path, capsys):
     out = tmp_path / "labels.csv"
     assert main(["survey", "agreement", "--lake", str(root), "--json", "--out", str(out)]) == 0
     report = json.loads(capsys.readouterr().out)
-    # Agreement counts answers that pass the quality checks. A hurried simulated
-    # participant may tick a label other than their canonical one: flagged by the
-    # rule every source shares (ingest/validate.py), as MTurk's reader flags it.
+    # Agreement counts the answers the default quality policy (paper, Sec. IV-C) keeps. A
+    # hurried simulated participant may tick a label other than their canonical one:
+    # flagged by the rule every source shares (ingest/validate.py), as MTurk's reader
+    # flags it, and kept by the paper's policy (strict would drop it).
     con = connect(root)
     passed, inconsistent = con.execute(
         "SELECT count(*) FILTER (passed_quality_checks), count(*) FILTER ("
@@ -154,7 +155,7 @@ def test_agreement_on_the_crowd(crowd_lake, tmp_path, capsys):
         " FROM responses"
     ).fetchone()
     assert 0 < inconsistent < 448 // 4 and passed == 448 - inconsistent
-    assert report["episodes"] == 18 and report["responses"] == passed
+    assert report["episodes"] == 18 and report["responses"] == 448
     assert 0 < report["alpha_canonical"] < 1  # people disagree, but not at random
     assert all(ep["dawid_skene"] for ep in report["per_episode"])  # ~25 answers each
     assert len(out.read_text().splitlines()) == 19
