@@ -134,7 +134,8 @@ def _train_and_report(lake: Path, seed: int) -> tuple[Path, Path]:
 def _next_round(lake: Path, model_dir: Path, seed: int) -> None:
     """One round of `affordlake survey next` with the demo's model (no new answers are made).
 
-    ``lmu``, not the default ``random``, so the round shows model-based scores.
+    ``lmu``, not the default ``balanced`` (which ranks by answer counts first: every demo
+    episode has about 5), so the round shows the model's scores.
     """
     from affordlake.active.next_round import format_selection, next_episodes
     from affordlake.survey.selection_file import write_selection
