@@ -20,10 +20,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from affordlake.lake import Lake
-from affordlake.models.verify_actions import Simulator
+from affordlake.models.verify_actions import Simulator, sim_params_of
 from affordlake.schemas.action_types import LINE
 from affordlake.schemas.primitives import PrimitiveSpaces, primitive
-from affordlake.sim_logger.episode import SimParams
 
 
 @dataclass(frozen=True)
@@ -85,9 +84,7 @@ def fit_clearance(
     k = kind.start_parameters
     drawn = rng.uniform(np.asarray(low)[:k], np.asarray(high)[:k], size=(params.samples, k))
     yaws = rng.uniform(-math.pi, math.pi, size=params.samples)
-    sim = Simulator(
-        lake, object_id, frame, None if sim_params is None else SimParams.from_json(sim_params)
-    )
+    sim = Simulator(lake, object_id, frame, sim_params_of(sim_params))
     spaces = sim.params.primitives
     starts = kind.start_point(drawn, spaces)
     try:

@@ -215,11 +215,7 @@ def _by_simulation(
     expected = found.expected()
     top = _distinct_best(found.candidates, expected, n)
     started = sum(len(e) for e in found.effects)
-    return {
-        "action_frame": model.action_frame,
-        "action_type": model.action_type,
-        "action_features": list(model.action_features),
-        "search_box": {"low": _rounded(low), "high": _rounded(high)},
+    return _search_space(model, low, high) | {
         "rollouts": {
             "episodes": found.rollouts,
             "started": started,
@@ -294,13 +290,19 @@ def _check_object(objects: np.ndarray, object_id: str, lake: Lake, model) -> Non
         )
 
 
-def _search_record(model, low, high, forward, clearance) -> dict:
-    """What the search ran in and with: the frame, type, box, forward and clearance models."""
+def _search_space(model, low, high) -> dict:
+    """Where either search looked: the model's frame, type, action features and box."""
     return {
         "action_frame": model.action_frame,
         "action_type": model.action_type,
         "action_features": list(model.action_features),
         "search_box": {"low": _rounded(low), "high": _rounded(high)},
+    }
+
+
+def _search_record(model, low, high, forward, clearance) -> dict:
+    """What the search ran in and with: the frame, type, box, forward and clearance models."""
+    return _search_space(model, low, high) | {
         "forward_model": {
             "chosen": forward.chosen,
             "held_out_rmse": forward.held_out_rmse,

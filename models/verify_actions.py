@@ -265,7 +265,7 @@ def verify_actions(
     """
 
     version = lake_crowd_version(lake) if crowd_version is None else crowd_version
-    sim = Simulator(lake, object_id, model.action_frame, _params(sim_params))
+    sim = Simulator(lake, object_id, model.action_frame, sim_params_of(sim_params))
     episode_seed = VERIFY_SEED_OFFSET + seed if episode_seed is None else episode_seed
     panel = crowd_panel(seed, version)
     threshold = model.threshold(label, "effects")
@@ -313,8 +313,8 @@ def verify_actions(
     }
 
 
-def _params(sim_params: str | None):
-
+def sim_params_of(sim_params: str | None) -> SimParams | None:
+    """The lake's ``SimParams`` from its episodes' ``sim_params`` JSON (None: the defaults)."""
     return None if sim_params is None else SimParams.from_json(sim_params)
 
 
@@ -332,7 +332,7 @@ def _fresh_episodes(
     """(effects, cues as ``crowd_version`` sees them) of ``n`` new random episodes of
     ``action_type`` (physics only, not kept)."""
 
-    sim = Simulator(lake, object_id, frame, _params(sim_params))
+    sim = Simulator(lake, object_id, frame, sim_params_of(sim_params))
     effects, cues = [], []
     try:
         index = 0

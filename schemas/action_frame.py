@@ -18,9 +18,8 @@ and in the ``action_frame`` metadata key; one that records none is
 
 from __future__ import annotations
 
-import json
-
 from affordlake.errors import AffordlakeError
+from affordlake.schemas.sim_setting import recorded, the_one
 
 SUPPORT = "support"
 CENTROID = "centroid"
@@ -40,10 +39,7 @@ def check_action_frame(frame: str, where: str = "--action-frame") -> str:
 
 def action_frame_of(sim_params: str | dict | None, where: str = "sim_params") -> str:
     """The frame recorded in an episode's ``sim_params`` (JSON text or dict)."""
-    if sim_params is None:
-        return LEGACY_ACTION_FRAME
-    params = json.loads(sim_params) if isinstance(sim_params, str) else sim_params
-    return check_action_frame(params.get("action_frame", LEGACY_ACTION_FRAME), where)
+    return recorded(sim_params, "action_frame", LEGACY_ACTION_FRAME, check_action_frame, where)
 
 
 def single_action_frame(frames: dict[str, int], where: str) -> str:
@@ -52,12 +48,8 @@ def single_action_frame(frames: dict[str, int], where: str) -> str:
     An action's numbers mean different positions in the two frames, so a
     model, a forward model or a search box over both would mix two spaces.
     """
-    present = sorted(f for f, n in frames.items() if n)
-    if len(present) > 1:
-        counts = ", ".join(f"{frames[f]} {f}" for f in present)
-        raise AffordlakeError(
-            f"{where}: episodes of two action frames ({counts}); an action means a different"
-            " position in each, so they cannot be learned together (simulate one frame per"
-            " lake, or train on a lake of one frame)"
-        )
-    return present[0] if present else DEFAULT_ACTION_FRAME
+    why = (
+        "an action means a different position in each, so they cannot be learned together"
+        " (simulate one frame per lake, or train on a lake of one frame)"
+    )
+    return the_one(frames, where, "action frames", why, DEFAULT_ACTION_FRAME)

@@ -18,9 +18,8 @@ as it records the action frame; one that records none pointed ``down``.
 
 from __future__ import annotations
 
-import json
-
 from affordlake.errors import AffordlakeError
+from affordlake.schemas.sim_setting import recorded, the_one
 
 DOWN = "down"
 FORWARD = "forward"
@@ -47,10 +46,9 @@ def check_tool_orientation(orientation: str, where: str = "--tool-orientation") 
 
 def tool_orientation_of(sim_params: str | dict | None, where: str = "sim_params") -> str:
     """The orientation recorded in an episode's ``sim_params`` (JSON text or dict)."""
-    if sim_params is None:
-        return LEGACY_TOOL_ORIENTATION
-    params = json.loads(sim_params) if isinstance(sim_params, str) else sim_params
-    return check_tool_orientation(params.get("tool_orientation", LEGACY_TOOL_ORIENTATION), where)
+    return recorded(
+        sim_params, "tool_orientation", LEGACY_TOOL_ORIENTATION, check_tool_orientation, where
+    )
 
 
 def single_tool_orientation(orientations: dict[str, int], where: str) -> str:
@@ -59,12 +57,8 @@ def single_tool_orientation(orientations: dict[str, int], where: str) -> str:
     The same action meets the object with the palm in one and the fingertips in
     the other, so a model, a clearance or a search over both would mix two robots.
     """
-    present = sorted(o for o, n in orientations.items() if n)
-    if len(present) > 1:
-        counts = ", ".join(f"{orientations[o]} {o}" for o in present)
-        raise AffordlakeError(
-            f"{where}: episodes of two tool orientations ({counts}); the same action touches"
-            " the object with another part of the hand in each, so they cannot be learned"
-            " together (simulate one --tool-orientation per lake)"
-        )
-    return present[0] if present else LEGACY_TOOL_ORIENTATION
+    why = (
+        "the same action touches the object with another part of the hand in each, so they"
+        " cannot be learned together (simulate one --tool-orientation per lake)"
+    )
+    return the_one(orientations, where, "tool orientations", why, DEFAULT_TOOL_ORIENTATION)

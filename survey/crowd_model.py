@@ -217,22 +217,9 @@ def perceive(
         labels.add("push")
     if travel_end > person.move_m or travel > 2 * person.move_m:
         labels.add("move")
-    if (
-        travel_end > 2 * person.move_m
-        and not tilted
-        and turn < 1.5 * person.turn_deg
-        and not round_object
-    ):
-        labels.add("slide")
-    if yaw > person.turn_deg and not round_object:
-        labels.add("rotate")
-    if tilted:
-        labels.add("tip")
-        if tilt_end > person.knock_deg:
-            labels.add("knock")
-    long_grip = cues.contact_s > 2.0 and (cues.lift_max_m > 0.008 or turn > person.turn_deg)
-    if long_grip and rng.random() < person.catch_reading:
-        labels.add("catch")
+    labels |= _change_labels(
+        cues, person, rng, travel_end, tilted, tilt_end, yaw, turn, round_object
+    )
     return labels | _grasp_outcome(cues, person, seen, contact)
 
 
@@ -275,6 +262,26 @@ def perceive_image(
         labels.add("push")
     if seen_cues.visible_final_px > threshold or seen_cues.visible_px > 2 * threshold:
         labels.add("move")  # it ended elsewhere in the image, or went far on the way
+    labels |= _change_labels(
+        cues, person, rng, travel_end, tilted, tilt_end, yaw, turn, round_object
+    )
+    return labels | _grasp_outcome(cues, person, seen, True)
+
+
+def _change_labels(
+    cues: EpisodeCues,
+    person: Person,
+    rng: np.random.Generator,
+    travel_end: float,
+    tilted: bool,
+    tilt_end: float,
+    yaw: float,
+    turn: float,
+    round_object: bool,
+) -> set[str]:
+    """What kind of change a person who saw the object change calls it (both crowd versions):
+    slide, rotate, tip, knock, catch, from the motion as this answer perceived it."""
+    labels = set()
     if (
         travel_end > 2 * person.move_m
         and not tilted
@@ -291,7 +298,7 @@ def perceive_image(
     long_grip = cues.contact_s > 2.0 and (cues.lift_max_m > 0.008 or turn > person.turn_deg)
     if long_grip and rng.random() < person.catch_reading:
         labels.add("catch")
-    return labels | _grasp_outcome(cues, person, seen, True)
+    return labels
 
 
 def _grasp_outcome(cues: EpisodeCues, person: Person, seen, contact: bool) -> set[str]:

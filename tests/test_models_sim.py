@@ -19,8 +19,11 @@ from pathlib import Path
 import pytest
 
 from affordlake.cli import main
+from affordlake.schemas.tool_orientation import DEFAULT_TOOL_ORIENTATION, MIN_TOOL_HEIGHTS_M
 
 CHROMIUM = shutil.which("chromium")
+# the table clearance of the lake's tool (the default's: the fixture simulates with defaults)
+FLOOR = MIN_TOOL_HEIGHTS_M[DEFAULT_TOOL_ORIENTATION]
 CHROMIUM_ARGS = [  # ../shared/notes/browser-tests.md: quiet and offline
     "--no-sandbox",
     "--disable-gpu",
@@ -64,7 +67,7 @@ def test_select_action_verifies_in_pybullet_against_the_base_rate(labelled, caps
         assert len(a["action"]) == 6 and len(a["predicted_effect"]) == 7
         assert 0 <= a["probability"] <= 1
         assert -0.15 - 1e-9 <= a["action"][0] <= 0.05 + 1e-9  # inside the start cube
-        assert min(a["action"][2], a["action"][5]) >= 0.02 - 1e-9  # above the table clearance
+        assert min(a["action"][2], a["action"][5]) >= FLOOR - 1e-9  # above the table clearance
     assert result["action_frame"] == "support"
     v = result["verify"]
     assert v["episodes"] + v["could_not_start"] == 4 and v["episodes"] >= 1
@@ -99,7 +102,7 @@ def test_select_action_by_simulation_verifies_on_seeds_of_its_own(labelled, caps
     assert r["episodes"] == 6 and r["candidates"] == 2 and not r["written_to_lake"]
     for a in result["actions"]:
         assert len(a["rollout_scores"]) == 3 and 0 <= a["probability"] <= 1
-        assert min(a["action"][2], a["action"][5]) >= 0.02 - 1e-9  # above the table clearance
+        assert min(a["action"][2], a["action"][5]) >= FLOOR - 1e-9  # above the table clearance
     v = result["verify"]
     lake_seeds = set(run_sql(lake, "SELECT DISTINCT seed FROM episodes").column("seed").to_pylist())
     used = {v["seeds"]["verify"], v["seeds"]["base_rate"]}
