@@ -69,7 +69,7 @@ def _answers(lake, participant: str) -> list[tuple]:
 
 
 def test_prolific_participant_consents_answers_ten_and_lands_on_the_completion_url(lake):
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import expect, sync_playwright
 
     port, server = _serve(lake, "prolific", "--completion-code", "C0DE1234")
     faults = {"aborted": 0, "html_502": 0}
@@ -86,10 +86,8 @@ def test_prolific_participant_consents_answers_ten_and_lands_on_the_completion_u
             route.continue_()
 
     def retried(page, index: int) -> None:
-        if index == 0:
-            page.wait_for_function(
-                "document.getElementById('message').textContent.includes('Connection problem')"
-            )
+        if index == 0:  # a locator polls without eval, which the page's CSP forbids
+            expect(page.locator("#message")).to_contain_text("Connection problem", timeout=30_000)
 
     ids = prolific_ids(5)
     try:
