@@ -97,10 +97,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "select-action",
         help="choose actions likely to get a label (inverting the labeling function)",
-        description="Search the action box (cross-entropy method) for actions maximising"
-        " P(label | a, e(a)): e(a) simulated in PyBullet with the lake's sim_params (--search"
-        " sim) or predicted by a forward model learned from the lake's episodes (--search"
-        " model); --search auto picks by the lake's size. --verify simulates the chosen"
+        description="Search the action box (cross-entropy method) for actions whose effect"
+        " e(a) gets the label: --search sim simulates e(a) in PyBullet with the lake's"
+        " sim_params and scores it by P(label | e); --search model predicts e(a) with a"
+        " forward model learned from the lake's episodes and scores P(label | a, e(a));"
+        " --search auto picks by the lake's size. --verify simulates the chosen"
         " actions on episode seeds apart from the lake's and the search's.",
     )
     p.add_argument(

@@ -183,6 +183,7 @@ def select_action(
         result = head | _by_simulation(
             lake, model, object_id, label, low, high, sim_params[first], n, seed, feature_set,
             rollouts, workers, ray_address, progress,
+            (actions[objects == object_id], effects[objects == object_id]),
         )  # fmt: skip
         excluded = [result["rollouts"]["seed"]]
     else:
@@ -202,7 +203,7 @@ def select_action(
 
 def _by_simulation(
     lake, model, object_id, label, low, high, sim_params, n, seed, feature_set, rollouts,
-    workers, ray_address, progress,
+    workers, ray_address, progress, known,
 ) -> dict:  # fmt: skip
     """``--search sim``: rollouts in PyBullet, scored by ``feature_set``'s P(label | .)
     (``sim_search.py``)."""
@@ -210,7 +211,7 @@ def _by_simulation(
     found = simulate_search(
         lake, model, object_id, label, low, high, sim_params,
         DEFAULT_ROLLOUTS if rollouts is None else rollouts, seed, feature_set, workers,
-        ray_address, progress,
+        ray_address, progress, known=known,
     )  # fmt: skip
     expected = found.expected()
     top = _distinct_best(found.candidates, expected, n)
@@ -220,6 +221,9 @@ def _by_simulation(
             "episodes": found.rollouts,
             "started": started,
             "yaws_per_candidate": YAWS,
+            "screened": found.screened,
+            "screened_from_lake": int(known[0].shape[0]),
+            "promoted_from_lake": found.from_lake,
             "candidates": len(found.candidates),
             "seed": found.seed,
             "written_to_lake": False,
@@ -385,8 +389,9 @@ def format_selection(result: dict) -> str:
     if search["chosen"] == "sim":
         r = result["rollouts"]
         lines += [
-            f"{result['label']} on {result['object_id']}: {r['candidates']} candidate actions,"
-            f" {r['episodes']} physics-only rollouts ({r['yaws_per_candidate']} yaws each, episode"
+            f"{result['label']} on {result['object_id']}: {r['screened']} actions screened at one"
+            f" yaw, {r['candidates']} candidates at {r['yaws_per_candidate']} yaws;"
+            f" {r['episodes']} physics-only rollouts (episode"
             f" seed {r['seed']}, the lake's sim_params; {r['started']} started clear; none written"
             " to the lake)",
             f"{'E[P(L)]':>8s} {'started':>8s}  action {_action_heading(result)}  ->  mean"

@@ -17,21 +17,31 @@ few episodes, and a search that chooses the action exploits exactly that (a
 pass near the object scored "touch" although it moved nothing). On held-out
 episodes the demo lake's combined classifier is near chance (grouped-fold
 macro AUROC 0.58, actions 0.53) and the effects-only one is not (0.83), and
-every candidate is an action the lake never ran (docs/models.md, "Action
+most candidates are actions the lake never ran (docs/models.md, "Action
 selection").
 
-The cross-entropy method over rollouts:
+The cross-entropy method over rollouts, after a screening round:
 
-1. Round 0 draws its candidates as the lake's episodes drew their actions:
-   each candidate's first rollout is an episode with no action given, so
-   ``run_episode`` draws a start clear of the object at its yaw
-   (``_clear_action``); its other yaws replay that action.
+1. Round 0 screens: a third of the budget draws candidates as the lake's
+   episodes drew their actions, one rollout each (an episode with no action
+   given, so ``run_episode`` draws a start clear of the object at its yaw,
+   ``_clear_action``). The object's lake episodes are draws already run
+   once (their recorded effects), ranked beside them. The best quarter of
+   the fresh draws' number (at least 2) replay their action at the other
+   yaws, a lake episode's rollout at its own yaw kept as its first. Why screen: where the label is rare among random
+   actions (a can knocked over by 1 in 6), the few candidates a round of full
+   three-yaw evaluations can afford often hold none that shows it, and the
+   Gaussian then refits to actions that never come near it. Why the lake's
+   episodes: they are the actions people already saw get the label, where
+   the labeling function is surest (it was fitted on them).
 2. Later rounds sample a Gaussian refit to the best candidates, clipped to
    the search box (``select.search_box``); a start that meets the object at
    a yaw cannot run there and scores 0 for that yaw, as it would for a user.
 3. A candidate's expected score is its rollouts' mean P(label | e),
    shrunk towards the search's overall mean by ``PRIOR_ROLLOUTS`` pseudo
-   rollouts, so that one lucky yaw does not win.
+   rollouts, so that one lucky yaw does not win. Only candidates run at every
+   yaw are candidates: a screened draw that was not promoted is counted in
+   the record (``screened``), never chosen.
 
 Rollouts are never written to the lake. They run in this process, in
 forked worker processes (``workers``) or as Ray tasks through
@@ -61,7 +71,8 @@ from affordlake.sim_logger.ray_executor import RayExecutor
 ROLLOUT_SEED_OFFSET = 3_000_017  # the search's episodes: apart from the lake's and verify's
 DEFAULT_ROLLOUTS = 120  # ~30 s of physics-only episodes on 2 workers (docs/models.md)
 YAWS = 3  # rollouts per candidate, each its own yaw
-ROUNDS = 3
+ROUNDS = 3  # the screening round and the Gaussian rounds after it
+SCREEN_SHARE = 1 / 3  # of the budget: round 0's draws, one rollout each
 ELITE_SHARE = 0.25
 PRIOR_ROLLOUTS = 1.0
 MIN_SD = 0.005  # metres (or radians, seconds): the Gaussian never collapses below this
@@ -105,6 +116,8 @@ class SimSearch:
     seed: int  # the rollouts' episode seed
     rollouts: int
     sim_params: dict  # the lake's, as the rollouts ran them
+    screened: int = 0  # round 0's draws (only the promoted ones are candidates)
+    from_lake: int = 0  # promoted candidates that are lake episodes' actions
 
     def expected(self) -> np.ndarray:
         """Each candidate's mean score, shrunk towards the overall mean (``PRIOR_ROLLOUTS``)."""
@@ -231,17 +244,32 @@ def feature_indices(action_type: str, action_features: Sequence[str]) -> list[in
         ) from exc
 
 
-def plan_rounds(rollouts: int, yaws: int = YAWS, rounds: int = ROUNDS) -> list[int]:
-    """Candidates per round for a budget of ``rollouts`` (each candidate ``yaws`` rollouts)."""
+@dataclass(frozen=True)
+class RoundPlan:
+    """How a budget of rollouts is spent: screened draws, promotions, Gaussian rounds."""
+
+    screen: int  # round 0's draws, one rollout each
+    promote: int  # of them, replayed at the other yaws
+    rounds: tuple[int, ...]  # candidates per later round, each at every yaw
+
+    def rollouts(self, yaws: int) -> int:
+        return self.screen + self.promote * (yaws - 1) + sum(self.rounds) * yaws
+
+
+def plan_rounds(rollouts: int, yaws: int = YAWS, rounds: int = ROUNDS) -> RoundPlan:
+    """Round 0's screening and the later rounds for a budget of ``rollouts``."""
     if rollouts < yaws * 2:
         raise AffordlakeError(
             f"--rollouts must be >= {yaws * 2} ({yaws} yaws per candidate, 2 candidates)"
         )
-    candidates = rollouts // yaws
-    rounds = max(1, min(rounds, candidates // 4))
-    per = [candidates // rounds] * rounds
-    per[0] += candidates - sum(per)
-    return per
+    screen = max(2, int(rollouts * SCREEN_SHARE))
+    promote = max(2, int(round(ELITE_SHARE * screen)))
+    left = (rollouts - screen - promote * (yaws - 1)) // yaws
+    later = max(1, min(rounds - 1, left // 4)) if left > 0 else 0
+    per = [left // later] * later if later else []
+    if per:
+        per[0] += left - sum(per)
+    return RoundPlan(screen, promote, tuple(per))
 
 
 def simulate_search(
@@ -259,8 +287,13 @@ def simulate_search(
     ray_address: str | None = None,
     progress: bool = False,
     yaws: int = YAWS,
+    known: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SimSearch:
-    """The cross-entropy method over simulated rollouts (module doc); nothing is written."""
+    """The cross-entropy method over simulated rollouts (module doc); nothing is written.
+
+    ``known``: (actions, effects) of the object's lake episodes, in the model's action
+    features: round 0's screening ranks them beside its fresh draws.
+    """
 
     params = SimParams.from_json(sim_params_json)
     job = RolloutJob(lake.root, object_id, params)
@@ -268,7 +301,7 @@ def simulate_search(
     pick = feature_indices(action_type, features)
     rollout_seed = ROLLOUT_SEED_OFFSET + seed
     rng = np.random.default_rng([seed, 0x5105EA])
-    per_round = plan_rounds(rollouts, yaws)
+    plan = plan_rounds(rollouts, yaws)
     candidates: list[np.ndarray] = []
     scores: list[list[float]] = []
     effects: list[list[np.ndarray]] = []
@@ -284,48 +317,65 @@ def simulate_search(
                 next_index += 1
         return out
 
-    def score(found: list[Rollout], actions: np.ndarray, yaw_count: int) -> None:
-        for c, action in enumerate(actions):
-            mine = found[c * yaw_count : (c + 1) * yaw_count]
-            ran = [r for r in mine if r.effect is not None]
+    def rated(actions: np.ndarray, found: np.ndarray) -> np.ndarray:
+        """P(label | .) of each (action, effect) row."""
+        return model.probabilities(actions, found, feature_set)[label]
+
+    def score(actions: np.ndarray, runs: list[list[np.ndarray | None]]) -> None:
+        """Record each candidate with its rollouts' effects (None: could not start there)."""
+        for action, mine in zip(actions, runs, strict=True):
+            ran = [e for e in mine if e is not None]
             row = [0.0] * (len(mine) - len(ran))
             if ran:
-                e = np.array([r.effect for r in ran])
                 a = np.repeat(action[None, :], len(ran), axis=0)
-                row += [float(v) for v in model.probabilities(a, e, feature_set)[label]]
+                row += [float(v) for v in rated(a, np.array(ran))]
             candidates.append(action)
             scores.append(row)
-            effects.append([np.asarray(r.effect) for r in ran])
+            effects.append([np.asarray(e) for e in ran])
+
+    def effects_of(found: list[Rollout]) -> list[np.ndarray | None]:
+        return [None if r.effect is None else np.asarray(r.effect) for r in found]
 
     try:
         with progress_bar(
-            f"simulating {object_id} for {label}", sum(per_round) * yaws, progress
+            f"simulating {object_id} for {label}", plan.rollouts(yaws), progress
         ) as bar:
-            # round 0: the first rollout of each candidate draws its action as the lake's did
-            first = run_rollouts(
-                job, tasks_for([None] * per_round[0], 1), workers, ray_address, bar
-            )
+            # round 0: each draw's one rollout draws its action as the lake's episodes did;
+            # the object's lake episodes are draws already run once
+            first = run_rollouts(job, tasks_for([None] * plan.screen, 1), workers, ray_address, bar)
             drawn = [r for r in first if r.action is not None and r.effect is not None]
             actions = np.array([np.asarray(r.action)[pick] for r in drawn]).reshape(-1, len(pick))
-            rest = run_rollouts(job, tasks_for(actions, yaws - 1), workers, ray_address, bar)
-            bar.advance((len(first) - len(drawn)) * (yaws - 1))  # those draws had no start
-            merged = []
-            for c, r in enumerate(drawn):
-                merged += [r, *rest[c * (yaws - 1) : (c + 1) * (yaws - 1)]]
-            score(merged, actions, yaws)
-            for n in per_round[1:]:
+            found = np.array([r.effect for r in drawn], float).reshape(-1, 7)
+            if known is not None:
+                whole = np.isfinite(known[0]).all(axis=1) & np.isfinite(known[1]).all(axis=1)
+                actions = np.vstack([actions, known[0][whole]])
+                found = np.vstack([found, known[1][whole]])
+            best = np.argsort(-rated(actions, found), kind="stable")[: plan.promote]
+            from_lake = int(np.sum(best >= len(drawn)))
+            actions, found = actions[best], found[best]
+            rest = effects_of(
+                run_rollouts(job, tasks_for(actions, yaws - 1), workers, ray_address, bar)
+            )
+            bar.advance((plan.promote - len(best)) * (yaws - 1))  # draws with no start
+            step = yaws - 1
+            score(actions, [[found[c], *rest[c * step : (c + 1) * step]] for c in range(len(best))])
+            for n in plan.rounds:
+                if not candidates:
+                    break
                 values = np.array([np.mean(row) for row in scores])
                 k = max(2, int(round(ELITE_SHARE * len(values))))
                 elite = np.vstack(candidates)[np.argsort(-values, kind="stable")[:k]]
                 mean, sd = elite.mean(axis=0), np.maximum(elite.std(axis=0), MIN_SD)
                 actions = np.clip(rng.normal(mean, sd, size=(n, len(mean))), low, high)
-                found = run_rollouts(job, tasks_for(actions, yaws), workers, ray_address, bar)
-                score(found, actions, yaws)
+                ran = effects_of(
+                    run_rollouts(job, tasks_for(actions, yaws), workers, ray_address, bar)
+                )
+                score(actions, [ran[c * yaws : (c + 1) * yaws] for c in range(n)])
     finally:
         close_simulators()
     if not candidates:
         raise AffordlakeError(
-            f"no rollout of {object_id} could start clear of it in {per_round[0]} draws"
+            f"no rollout of {object_id} could start clear of it in {plan.screen} draws"
         )
     return SimSearch(
         candidates=np.vstack(candidates),
@@ -334,4 +384,6 @@ def simulate_search(
         seed=rollout_seed,
         rollouts=next_index,
         sim_params=params.to_json(),
+        screened=plan.screen,
+        from_lake=from_lake,
     )

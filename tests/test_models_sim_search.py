@@ -146,3 +146,37 @@ def test_verify_seeds_avoid_the_lakes_and_the_searchs():
     assert seeds.verify not in taken and seeds.base_rate not in taken
     assert seeds.verify != seeds.base_rate
     assert set(seeds.avoided) == taken
+
+
+@dataclass(frozen=True)
+class LikeEpisode(PushedAlongX):
+    """P(label | e) = 1 at one recorded effect, 0 a millimetre away: only that action gets it."""
+
+    effect: tuple[float, ...] = (0.0,) * 7
+
+    def probabilities(self, action, effect, feature_set: str = "effects") -> dict:
+        e = np.atleast_2d(np.asarray(effect, float))
+        return {"pushed": np.exp(-np.sum((e - np.array(self.effect)) ** 2, axis=1) / 1e-6)}
+
+
+def test_screening_ranks_the_objects_lake_episodes_beside_its_draws(tmp_path):
+    """The lake's episodes of the object are draws already run once: the one whose effect
+    scores is promoted, runs at the other yaws, and keeps its lake effect as its first."""
+    from affordlake.models.select import _episodes, search_box
+    from affordlake.models.sim_search import plan_rounds, simulate_search
+
+    lake = _lake(tmp_path, None, episodes=3)
+    _, actions, effects, sim_params = _episodes(lake, PushedAlongX())
+    model = LikeEpisode(effect=tuple(effects[1]))
+    low, high = search_box(model, actions, sim_params[0])
+    plan = plan_rounds(6)
+    assert (plan.screen, plan.promote, plan.rounds) == (2, 2, ())
+    found = simulate_search(
+        lake, model, "025_mug", "pushed", low, high, sim_params[0], rollouts=6,
+        known=(actions, effects),
+    )  # fmt: skip
+    assert found.rollouts == 6 and found.screened == 2 and found.from_lake >= 1
+    mine = [i for i, c in enumerate(found.candidates) if np.allclose(c, actions[1])]
+    assert len(mine) == 1 and found.scores[mine[0]][0] == pytest.approx(1.0)
+    assert len(found.scores[mine[0]]) == 3  # the lake's rollout and two new yaws
+    assert len(list(lake.episode_files())) == 3  # nothing the search ran is in the lake
