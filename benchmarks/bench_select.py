@@ -11,7 +11,8 @@ and the base-rate episodes have seeds none of the lake's or the search's
 rollouts had (``models.verify.verify_seeds``). Printed per pair: both lifts
 beside the ceiling (1 / base rate), the search's wall time (without the
 verification); then per search the median crowd-judged lift and the share of
-pairs at 2x or more where the ceiling allows 2x.
+pairs at 2x or more where the ceiling allows 2x, and the median over the pairs
+whose ceiling allows 3x (the 900-episode lake's goal).
 
     .venv/bin/python benchmarks/bench_select.py --lake L [--model M] [--only mug/tip,...]
 """
@@ -34,6 +35,7 @@ from affordlake.models.verify_actions import base_rates, lake_seeds, verify_seed
 
 MAX_BASE = 0.5
 GOAL = 2.0
+LARGE_LAKE_GOAL = 3.0  # issue 31: the 900-episode lake's median where the ceiling allows it
 
 
 def main() -> int:
@@ -119,6 +121,15 @@ def main() -> int:
             f" {len(at_goal)}/{len(allow)} pairs whose ceiling allows it; below 1.0x:"
             f" {sum(1 for x in lifts if x < 1.0)}; search wall time median"
             f" {np.median(walls) if walls else float('nan'):.1f} s"
+        )
+        roomy = [
+            r["lift_crowd"] or 0.0
+            for r in mine
+            if r["ceiling"] is not None and r["ceiling"] >= LARGE_LAKE_GOAL
+        ]
+        print(
+            f"{search}: median crowd lift {np.median(roomy) if roomy else float('nan'):.2f}x"
+            f" over the {len(roomy)} pairs whose ceiling allows {LARGE_LAKE_GOAL:.0f}x"
         )
     print("machine shared with other jobs: the rates do not depend on it, the seconds do")
     tmp.cleanup()
