@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import functools
 import struct
-from functools import partial
 from pathlib import Path
 
 import numpy as np
+from mcap.writer import LIBRARY_IDENTIFIER as MCAP_PYTHON_LIBRARY
+from mcap_protobuf import __version__ as mcap_protobuf_version
 
 from affordlake import __version__
 from affordlake.atomic import atomic_open
@@ -26,6 +27,7 @@ from affordlake.schemas.episode_metadata import (
     SCHEMA_VERSION,
     encode,
 )
+from affordlake.sim_logger import bulk_encode
 from affordlake.sim_logger.episode import ContactStep, EpisodeRecord
 from affordlake.sim_logger.joint_states import (
     TOPIC_JOINT_COMMANDS,
@@ -33,6 +35,7 @@ from affordlake.sim_logger.joint_states import (
     urdf_fingerprint,
     urdf_path,
 )
+from affordlake.sim_logger.mcap_chunks import EpisodeMcapWriter
 from affordlake.sim_logger.robot import (
     BASE_LINK,
     BASE_POSITION,
@@ -41,6 +44,9 @@ from affordlake.sim_logger.robot import (
     URDF,
     gripper_outline,
 )
+
+# The Header's library, as mcap_protobuf's Writer wrote it (the files' bytes stay the same).
+MCAP_LIBRARY = f"{MCAP_PYTHON_LIBRARY} mcap-protobuf-support/{mcap_protobuf_version}"
 
 WORLD = "world"
 OBJECT_FRAME = "object"
@@ -117,83 +123,6 @@ def _fill_transform(tf, parent: str, child: str, pose, t_ns: int) -> None:
     tf.translation.x, tf.translation.y, tf.translation.z = pose[:3]
     r = tf.rotation
     r.x, r.y, r.z, r.w = pose[3:7]
-
-
-class _Encoded:
-    """A message serialised already. mcap_protobuf's ``Writer.write_message`` asks a
-    message for its type's ``DESCRIPTOR`` (to register the schema) and for
-    ``SerializeToString()``; this gives both, so per-step messages are encoded
-    once, from one message updated in place, and not kept as objects."""
-
-    __slots__ = ("data",)
-    DESCRIPTOR = None  # set per message type by _encoded_type
-
-    def __init__(self, data: bytes) -> None:
-        self.data = data
-
-    def SerializeToString(self) -> bytes:  # noqa: N802 (protobuf's name)
-        return self.data
-
-
-_ENCODED_TYPES: dict[type, type] = {}
-
-
-def _encoded_type(message_class: type) -> type:
-    """The :class:`_Encoded` subclass standing for ``message_class`` (one per class)."""
-    if message_class not in _ENCODED_TYPES:
-        _ENCODED_TYPES[message_class] = type(
-            f"Encoded{message_class.__name__}",
-            (_Encoded,),
-            {"DESCRIPTOR": message_class.DESCRIPTOR, "__slots__": ()},
-        )
-    return _ENCODED_TYPES[message_class]
-
-
-class _TransformsTemplate:
-    """One FrameTransforms with a fixed list of (parent, child) frames, re-encoded per step:
-    a step sets the fields a new message would get, so the bytes are the same."""
-
-    def __init__(self, frames: list[tuple[str, str]]) -> None:
-        from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-
-        self.message = FrameTransforms()
-        self.parts = []
-        for parent, child in frames:
-            tf = self.message.transforms.add()
-            tf.parent_frame_id, tf.child_frame_id = parent, child
-            self.parts.append((tf.timestamp, tf.translation, tf.rotation))
-        self.encoded = _encoded_type(FrameTransforms)
-
-    def transforms_at(self, poses, t_ns: int) -> _Encoded:
-        """``poses``: one [x, y, z, qx, qy, qz, qw] per frame, in the frames' order."""
-        seconds, nanos = divmod(t_ns, 1_000_000_000)
-        for (stamp, p, r), pose in zip(self.parts, poses, strict=True):
-            stamp.seconds, stamp.nanos = seconds, nanos
-            p.x, p.y, p.z, r.x, r.y, r.z, r.w = pose
-        return self.encoded(self.message.SerializeToString())
-
-
-class _JointStatesTemplate:
-    """One JointStates of fixed joints, re-encoded per step; a command
-    (``velocities`` False) has positions only."""
-
-    def __init__(self, names, velocities: bool) -> None:
-        from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
-
-        self.message = JointStates()
-        self.joints = [self.message.joints.add(name=name) for name in names]
-        self.velocities = velocities
-        self.encoded = _encoded_type(JointStates)
-
-    def joints_at(self, positions, velocities, t_ns: int) -> _Encoded:
-        _stamp(self.message.timestamp, t_ns)
-        if self.velocities:
-            for joint, q, v in zip(self.joints, positions, velocities, strict=True):
-                joint.position, joint.velocity = q, v
-        else:
-            for joint, q in zip(self.joints, positions, strict=True):
-                joint.position = q
-        return self.encoded(self.message.SerializeToString())
 
 
 def episode_metadata(
@@ -322,45 +251,43 @@ def _point_cloud(frame: str, fields: tuple[str, ...], data: np.ndarray, t_ns: in
     return msg
 
 
-class _CloudTemplate:
-    """One PointCloud of fixed frame and fields, re-encoded per step (what ``_point_cloud``
-    builds: the same fields set, so the same bytes)."""
-
-    def __init__(self, frame: str, fields: tuple[str, ...]) -> None:
-        from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-
-        self.message = _point_cloud(frame, fields, np.zeros((0, len(fields))), 0)
-        self.encoded = _encoded_type(PointCloud)
-
-    def cloud_at(self, data: np.ndarray, t_ns: int) -> _Encoded:
-        _stamp(self.message.timestamp, t_ns)
-        self.message.data = np.asarray(data, dtype="<f4").tobytes()
-        return self.encoded(self.message.SerializeToString())
-
-
-def _contacts(cloud: _CloudTemplate, step, t_ns: int) -> _Encoded:
-    data = np.column_stack([step.positions, step.normals, step.forces[:, None]])
-    return cloud.cloud_at(data, t_ns)
-
-
-def _scene_contacts(cloud: _CloudTemplate, step, t_ns: int) -> _Encoded:
-    others = np.zeros(0) if step.others is None else step.others
-    data = np.column_stack([step.positions, step.normals, step.forces[:, None], others[:, None]])
-    return cloud.cloud_at(data.reshape(-1, 8), t_ns)
+def _contact_clouds(steps: list[ContactStep], with_others: bool) -> list[bytes]:
+    """Each step's points as PointCloud data (float32 rows: position, normal, force, and a
+    distractor's ``with``), converted for all steps at once."""
+    if not steps:
+        return []
+    columns = [
+        np.concatenate([s.positions for s in steps]),
+        np.concatenate([s.normals for s in steps]),
+        np.concatenate([s.forces for s in steps])[:, None],
+    ]
+    if with_others:
+        columns.append(np.concatenate([s.others for s in steps])[:, None])
+    data = np.column_stack(columns).astype("<f4").tobytes()
+    row = 4 * (len(SCENE_CONTACT_FIELDS) if with_others else len(CONTACT_FIELDS))
+    out, at = [], 0
+    for s in steps:
+        end = at + row * len(s.forces)
+        out.append(data[at:end])
+        at = end
+    return out
 
 
-def _contact_events(steps, topic: str, make, dt: float, end_s: float, order: int) -> list:
+def _contact_events(steps, topic: str, fields, dt: float, end_s: float, order: int) -> list:
     """Contacts each step they exist; an empty cloud at t = 0 and at the step after a
     contact ends, so a viewer never keeps showing a stale contact."""
-    empty = ContactStep(0.0, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
-    events = [(T0_NS, order, topic, make(empty, T0_NS))]
-    for i, step in enumerate(steps):
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+
+    cloud = bulk_encode.CloudEncoder(_point_cloud(WORLD, fields, np.zeros((0, len(fields))), 0))
+    clouds = _contact_clouds(steps, with_others=fields == SCENE_CONTACT_FIELDS)
+    events = [(T0_NS, order, topic, PointCloud, cloud.encode(T0_NS, b""))]
+    for i, (step, data) in enumerate(zip(steps, clouds, strict=True)):
         ns = _ns(step.time_s)
-        events.append((ns, order, topic, make(step, ns)))
+        events.append((ns, order, topic, PointCloud, cloud.encode(ns, data)))
         nxt = steps[i + 1].time_s if i + 1 < len(steps) else None
         end = step.time_s + dt
         if (nxt is None or nxt > end + dt / 2) and end <= end_s + dt / 2:
-            events.append((_ns(end), order, topic, make(empty, _ns(end))))
+            events.append((_ns(end), order, topic, PointCloud, cloud.encode(_ns(end), b"")))
     return events
 
 
@@ -378,14 +305,6 @@ def cdr_string(text: str) -> bytes:
     """A std_msgs/msg/String in ROS 2's CDR (little-endian header, length with the NUL)."""
     data = text.encode() + b"\0"
     return b"\x00\x01\x00\x00" + struct.pack("<I", len(data)) + data
-
-
-def _write_robot_description(writer, t_ns: int) -> None:
-    """``/robot_description`` on the protobuf writer's own MCAP writer (a ros2msg channel)."""
-    mcap = writer._writer  # mcap_protobuf's Writer registers protobuf schemas only
-    schema = mcap.register_schema("std_msgs/msg/String", "ros2msg", ROS2_STRING_SCHEMA.encode())
-    channel = mcap.register_channel(TOPIC_ROBOT_DESCRIPTION, "cdr", schema)
-    mcap.add_message(channel, t_ns, cdr_string(robot_description()), t_ns)
 
 
 def _object_scene(vertices: np.ndarray, faces: np.ndarray):
@@ -418,62 +337,88 @@ def write_episode_mcap(
     SceneUpdate Foxglove draws; the URDF goes on ``/robot_description`` for Rerun.
     """
     from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
-    from mcap_protobuf.writer import Writer
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 
-    # (time, order within a time, topic, message): sorted, so the file is in time order.
-    events: list[tuple[int, int, str, object]] = [
+    # (time, order within a time, topic, message class, encoded message): sorted, so the
+    # file is in time order.
+    once = [
         (T0_NS, 0, TOPIC_TF_STATIC, _static_transforms(rec)),
         (T0_NS, 1, TOPIC_CALIBRATION, _calibration(rec)),
     ]
     if object_points is not None:
         cloud = _point_cloud(OBJECT_MESH_FRAME, ("x", "y", "z"), object_points, T0_NS)
-        events.append((T0_NS, 1, TOPIC_OBJECT_POINTS, cloud))
+        once.append((T0_NS, 1, TOPIC_OBJECT_POINTS, cloud))
     if object_mesh is not None:
-        events.append((T0_NS, 1, TOPIC_OBJECT_MESH, _object_scene(*object_mesh)))
+        once.append((T0_NS, 1, TOPIC_OBJECT_MESH, _object_scene(*object_mesh)))
 
     gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), gripper_outline(), T0_NS)
-    events.append((T0_NS, 1, TOPIC_GRIPPER_POINTS, gripper))
+    once.append((T0_NS, 1, TOPIC_GRIPPER_POINTS, gripper))
     for d in rec.distractors:
         oid = d.spec.object_id
         cloud = _point_cloud(scene_mesh_frame(oid), ("x", "y", "z"), d.points, T0_NS)
-        events.append((T0_NS, 1, scene_points_topic(oid), cloud))
+        once.append((T0_NS, 1, scene_points_topic(oid), cloud))
+    events = [(ns, o, topic, type(m), m.SerializeToString()) for ns, o, topic, m in once]
 
-    # per step, one message per topic: a template updated in place, encoded at once
-    links = rec.link_poses is not None
+    # per pose sample, one message per topic, encoded for every sample at once
+    times_ns = [_ns(t) for t in rec.times_s.tolist()]
     frames = [(WORLD, OBJECT_FRAME), (WORLD, EE_FRAME)]
-    frames += [(WORLD, name) for name in LINK_NAMES] if links else []
-    frames += [(WORLD, scene_frame(d.spec.object_id)) for d in rec.distractors]
-    transforms = _TransformsTemplate(frames)
-    joints = rec.joint_positions is not None
-    states = _JointStatesTemplate(JOINT_NAMES, velocities=True)
-    commands = _JointStatesTemplate(JOINT_NAMES, velocities=False)
-    for i, (t, obj, ee) in enumerate(zip(rec.times_s, rec.object_poses, rec.ee_poses, strict=True)):
-        ns = _ns(t)
-        poses = [obj, ee, *(rec.link_poses[i].tolist() if links else ())]
-        poses += [d.poses[i] for d in rec.distractors]
-        events.append((ns, 2, TOPIC_TF, transforms.transforms_at(poses, ns)))
-        if joints:
-            q, v, cmd = rec.joint_positions[i], rec.joint_velocities[i], rec.joint_commands[i]
-            events.append((ns, 2, TOPIC_JOINT_STATES, states.joints_at(q.tolist(), v.tolist(), ns)))
-            events.append((ns, 2, TOPIC_JOINT_COMMANDS, commands.joints_at(cmd.tolist(), None, ns)))
+    poses = [rec.object_poses[:, None], rec.ee_poses[:, None]]
+    if rec.link_poses is not None:
+        frames += [(WORLD, name) for name in LINK_NAMES]
+        poses.append(rec.link_poses)
+    for d in rec.distractors:
+        frames.append((WORLD, scene_frame(d.spec.object_id)))
+        poses.append(d.poses[:, None])
+    transforms = bulk_encode.frame_transforms(frames, np.concatenate(poses, axis=1), times_ns)
+    per_sample = [(TOPIC_TF, FrameTransforms, transforms)]
+    if rec.joint_positions is not None:
+        states = bulk_encode.joint_states(
+            JOINT_NAMES, rec.joint_positions, rec.joint_velocities, times_ns
+        )
+        commands = bulk_encode.joint_states(JOINT_NAMES, rec.joint_commands, None, times_ns)
+        per_sample += [
+            (TOPIC_JOINT_STATES, JointStates, states),
+            (TOPIC_JOINT_COMMANDS, JointStates, commands),
+        ]
+    for i, ns in enumerate(times_ns):
+        events += [(ns, 2, topic, cls, messages[i]) for topic, cls, messages in per_sample]
     dt, end_s = rec.params.timestep, rec.times_s[-1]
-    contacts = partial(_contacts, _CloudTemplate(WORLD, CONTACT_FIELDS))
-    events += _contact_events(rec.contacts, TOPIC_CONTACTS, contacts, dt, end_s, 3)
+    events += _contact_events(rec.contacts, TOPIC_CONTACTS, CONTACT_FIELDS, dt, end_s, 3)
     for d in rec.distractors:
         topic = scene_contacts_topic(d.spec.object_id)
-        scene_contacts = partial(_scene_contacts, _CloudTemplate(WORLD, SCENE_CONTACT_FIELDS))
-        events += _contact_events(d.contacts, topic, scene_contacts, dt, end_s, 3)
+        events += _contact_events(d.contacts, topic, SCENE_CONTACT_FIELDS, dt, end_s, 3)
     for t, data in zip(rec.frame_times_s, video_packets, strict=True):
         ns = _ns(t)
         msg = CompressedVideo(frame_id=CAMERA_FRAME, data=data, format="h264")
         _stamp(msg.timestamp, ns)
-        events.append((ns, 4, TOPIC_VIDEO, msg))
+        events.append((ns, 4, TOPIC_VIDEO, CompressedVideo, msg.SerializeToString()))
     events.sort(key=lambda e: (e[0], e[1]))
 
     with atomic_open(Path(target), "wb") as f:
-        writer = Writer(f, profile="")
+        writer = EpisodeMcapWriter(f, library=MCAP_LIBRARY)
         writer.add_metadata(RECORD_NAME, metadata)
-        _write_robot_description(writer, T0_NS)  # the earliest time: still in time order
-        for ns, _, topic, msg in events:
-            writer.write_message(topic, msg, log_time=ns, publish_time=ns)
+        # the robot description at the earliest time: still in time order
+        schema = writer.register_schema(
+            "std_msgs/msg/String", "ros2msg", ROS2_STRING_SCHEMA.encode()
+        )
+        channel = writer.register_channel(TOPIC_ROBOT_DESCRIPTION, "cdr", schema)
+        writer.add_message(channel, T0_NS, cdr_string(robot_description()))
+        channels: dict[str, int] = {}
+        add = writer.add_message
+        for ns, _, topic, cls, data in events:
+            channel = channels.get(topic)
+            if channel is None:
+                # as mcap_protobuf's Writer does: a schema per topic, at its first message
+                schema = writer.register_schema(cls.DESCRIPTOR.full_name, "protobuf", _schema(cls))
+                channel = channels[topic] = writer.register_channel(topic, "protobuf", schema)
+            add(channel, ns, data)
         writer.finish()
+
+
+@functools.cache
+def _schema(message_class: type) -> bytes:
+    """A message type's FileDescriptorSet, as mcap_protobuf registers it."""
+    from mcap_protobuf.schema import build_file_descriptor_set
+
+    return build_file_descriptor_set(message_class).SerializeToString()
