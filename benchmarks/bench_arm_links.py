@@ -14,16 +14,26 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
 from _episode_pairs import OBJECT, paired_ratios
+
+from affordlake.sim_logger.robot import EE_LINK
+
+
+def _tool_only(robot) -> tuple:
+    """Robot.frame_states without the links: the tool point's state alone."""
+    import pybullet as p
+
+    state = p.getLinkState(
+        robot.body, EE_LINK, computeForwardKinematics=True, physicsClientId=robot.client
+    )
+    return (state,)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=6)
     a = ap.parse_args()
-    empty = np.zeros((0, 7))
-    r = paired_ratios("bench_links_", "link_poses", lambda self: empty, ["link_poses"], a.episodes)
+    r = paired_ratios("bench_links_", "frame_states", _tool_only, ["link_poses"], a.episodes)
     print(f"{'measure':52s} {'ratio':>7s}  target")
     print(f"{'episode + MCAP, arm links / no arm links':52s} {r['episode']:7.3f}  <= 1.05")
     print(f"{'MCAP write, arm links / no arm links':52s} {r['write']:7.3f}")

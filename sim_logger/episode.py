@@ -10,6 +10,7 @@ and times are simulated time, never the wall clock.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 
@@ -302,7 +303,9 @@ class _Trajectory:
     times: list[float] = field(default_factory=list)
     object_poses: list[tuple] = field(default_factory=list)
     ee_poses: list[tuple] = field(default_factory=list)
-    link_poses: list = field(default_factory=list)  # per sample: (len(robot.LINK_NAMES), 7)
+    link_states: list = field(default_factory=list)  # per sample: frame_states() but the tool's
+    link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7), from link_states
+    tracked: list = field(default_factory=list)  # (tool point, its target) while moving
     joint_positions: list = field(default_factory=list)  # per sample: len(robot.JOINT_NAMES)
     joint_velocities: list = field(default_factory=list)
     joint_commands: list = field(default_factory=list)  # the targets sent at the sample's step
@@ -387,7 +390,7 @@ def run_episode(
         ee_max_error_m=path.max_error_m,
         mesh_from_centroid=np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]]),
         action_origin=origin,
-        link_poses=np.asarray(path.link_poses),
+        link_poses=path.link_poses,
         **path.joint_arrays(),
         distractors=_distractor_logs(others, path),
         action_type=action_type,
@@ -521,6 +524,7 @@ def _move(client, scene, path_plan: Plan, params: SimParams, renderer) -> _Traje
     frame_every = max(1, int(round(1.0 / (params.fps * params.timestep))))
     path = _Trajectory()
     path.scene_contacts = [[] for _ in scene.distractor_bodies]
+    found: list[tuple[float, tuple]] = []  # (time, contact points) of the steps with some
     for k in range(total + 1):
         t = k * params.timestep
         sample = k % pose_every == 0 or k == total
@@ -540,16 +544,11 @@ def _move(client, scene, path_plan: Plan, params: SimParams, renderer) -> _Traje
         p.stepSimulation(physicsClientId=client)
         pts = p.getContactPoints(robot.body, body, physicsClientId=client)
         if pts:
-            path.contacts.append(
-                ContactStep(
-                    time_s=(k + 1) * params.timestep,
-                    positions=np.array([c[6] for c in pts]),
-                    normals=np.array([c[7] for c in pts]),
-                    forces=np.array([c[9] for c in pts]),
-                )
-            )
+            found.append(((k + 1) * params.timestep, pts))
         if scene.distractor_bodies:
             _log_scene_contacts(scene, path, (k + 1) * params.timestep)
+    path.contacts = _contact_steps(found)
+    _pose_arrays(path)
     return path
 
 
@@ -589,21 +588,23 @@ def _log_scene_contacts(scene, path: _Trajectory, t: float) -> None:
 
 
 def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: bool) -> None:
-    """One pose sample; the tracking error while moving; EpisodeFailure on a lost object."""
+    """One pose sample, kept as PyBullet gives it (arrays are made once, at the end:
+    :func:`_pose_arrays`); EpisodeFailure on a lost object."""
     import pybullet as p
 
     pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-    e_pos, e_orn = robot.ee_pose()
+    states = robot.frame_states()
+    ee = states[-1]
     path.times.append(t)
-    path.object_poses.append((*pos, *orn))
-    path.ee_poses.append((*e_pos, *e_orn))
-    path.link_poses.append(robot.link_poses())
+    path.object_poses.append(pos + orn)
+    path.ee_poses.append(ee[4] + ee[5])
+    path.link_states.append(states[:-1])
     positions, velocities = robot.joint_states()
     path.joint_positions.append(positions)
     path.joint_velocities.append(velocities)
     if moving:
-        path.max_error_m = max(path.max_error_m, float(np.linalg.norm(e_pos - target)))
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):
+        path.tracked.append((ee[4], target))
+    if not all(map(math.isfinite, pos + orn)):
         raise EpisodeFailure(f"NaN in the object pose at t={t:.3f}s")
     if pos[2] < 0.0:
         raise EpisodeFailure(
@@ -611,3 +612,28 @@ def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: 
         )
     if abs(pos[0]) > 5.0 or abs(pos[1]) > 5.0:
         raise EpisodeFailure(f"object left the scene at t={t:.3f}s")
+
+
+def _pose_arrays(path: _Trajectory) -> None:
+    """The samples' link states as (N, len(LINK_NAMES), 7) poses, and the largest distance
+    from the tool point to its target while moving (each as the per-sample numpy did it)."""
+    links = [[s[4] + s[5] for s in states] for states in path.link_states]
+    count = len(path.link_states[0]) if path.link_states else 0
+    path.link_poses = np.array(links, dtype=float).reshape(len(links), count, 7)
+    for position, target in path.tracked:
+        path.max_error_m = max(path.max_error_m, float(np.linalg.norm(position - target)))
+
+
+def _contact_steps(found: list[tuple[float, tuple]]) -> list[ContactStep]:
+    """(time, getContactPoints' points) per step as ContactSteps: one array per column for
+    the whole episode, each step a view of its rows."""
+    points = [c for _, pts in found for c in pts]
+    positions = np.array([c[6] for c in points], dtype=float).reshape(-1, 3)
+    normals = np.array([c[7] for c in points], dtype=float).reshape(-1, 3)
+    forces = np.array([c[9] for c in points], dtype=float)
+    steps, at = [], 0
+    for t, pts in found:
+        end = at + len(pts)
+        steps.append(ContactStep(t, positions[at:end], normals[at:end], forces[at:end]))
+        at = end
+    return steps

@@ -41,7 +41,7 @@ LINK_NAMES = (
     "panda_leftfinger",
     "panda_rightfinger",
 )
-_LINK_INDICES = list(range(len(LINK_NAMES)))
+_FRAME_INDICES = [*range(len(LINK_NAMES)), EE_LINK]  # Robot.frame_states
 # The 9 actuated joints an episode logs (JointStates), in PyBullet's index
 # order: the URDF's names of ARM_JOINTS then FINGER_JOINTS.
 JOINT_NAMES = (
@@ -157,17 +157,15 @@ class Robot:
         )
         return np.asarray(s[4]), np.asarray(s[5])
 
-    def link_poses(self) -> np.ndarray:
-        """(len(LINK_NAMES), 7) world [x, y, z, qx, qy, qz, qw] of each URDF link frame.
-
-        One batched call: logging these at the pose rate stays cheap next to physics.
-        """
+    def frame_states(self) -> tuple:
+        """PyBullet's link states of the LINK_NAMES links, then of the tool point (EE_LINK):
+        one batched call and one forward kinematics for every frame a pose sample logs
+        (each state's [4] and [5] are the link frame's world position and xyzw)."""
         import pybullet as p
 
-        states = p.getLinkStates(
-            self.body, _LINK_INDICES, computeForwardKinematics=True, physicsClientId=self.client
+        return p.getLinkStates(
+            self.body, _FRAME_INDICES, computeForwardKinematics=True, physicsClientId=self.client
         )
-        return np.array([(*s[4], *s[5]) for s in states], dtype=float)
 
     def joint_states(self) -> tuple[list[float], list[float]]:
         """Measured (positions, velocities) of the JOINT_NAMES joints, one batched call."""
