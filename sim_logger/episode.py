@@ -303,8 +303,11 @@ class _Trajectory:
     times: list[float] = field(default_factory=list)
     object_poses: list[tuple] = field(default_factory=list)
     ee_poses: list[tuple] = field(default_factory=list)
-    link_states: list = field(default_factory=list)  # per sample: frame_states() but the tool's
-    link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7), from link_states
+    # The links' poses, every sample's one after the other, as a flat list of floats: no
+    # PyBullet tuple outlives its sample (kept, they made the garbage collector run often).
+    link_values: list[float] = field(default_factory=list)
+    link_count: int = 0
+    link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7), from link_values
     tracked: list = field(default_factory=list)  # (tool point, its target) while moving
     joint_positions: list = field(default_factory=list)  # per sample: len(robot.JOINT_NAMES)
     joint_velocities: list = field(default_factory=list)
@@ -524,7 +527,7 @@ def _move(client, scene, path_plan: Plan, params: SimParams, renderer) -> _Traje
     frame_every = max(1, int(round(1.0 / (params.fps * params.timestep))))
     path = _Trajectory()
     path.scene_contacts = [[] for _ in scene.distractor_bodies]
-    found: list[tuple[float, tuple]] = []  # (time, contact points) of the steps with some
+    found = _Contacts()
     for k in range(total + 1):
         t = k * params.timestep
         sample = k % pose_every == 0 or k == total
@@ -544,10 +547,10 @@ def _move(client, scene, path_plan: Plan, params: SimParams, renderer) -> _Traje
         p.stepSimulation(physicsClientId=client)
         pts = p.getContactPoints(robot.body, body, physicsClientId=client)
         if pts:
-            found.append(((k + 1) * params.timestep, pts))
+            found.add((k + 1) * params.timestep, pts)
         if scene.distractor_bodies:
             _log_scene_contacts(scene, path, (k + 1) * params.timestep)
-    path.contacts = _contact_steps(found)
+    path.contacts = found.steps()
     _pose_arrays(path)
     return path
 
@@ -598,7 +601,11 @@ def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: 
     path.times.append(t)
     path.object_poses.append(pos + orn)
     path.ee_poses.append(ee[4] + ee[5])
-    path.link_states.append(states[:-1])
+    links = path.link_values
+    for state in states[:-1]:
+        links += state[4]
+        links += state[5]
+    path.link_count = len(states) - 1
     positions, velocities = robot.joint_states()
     path.joint_positions.append(positions)
     path.joint_velocities.append(velocities)
@@ -615,25 +622,40 @@ def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: 
 
 
 def _pose_arrays(path: _Trajectory) -> None:
-    """The samples' link states as (N, len(LINK_NAMES), 7) poses, and the largest distance
-    from the tool point to its target while moving (each as the per-sample numpy did it)."""
-    links = [[s[4] + s[5] for s in states] for states in path.link_states]
-    count = len(path.link_states[0]) if path.link_states else 0
-    path.link_poses = np.array(links, dtype=float).reshape(len(links), count, 7)
+    """The samples' link poses as (N, len(LINK_NAMES), 7), and the largest distance from
+    the tool point to its target while moving (as the per-sample numpy did it)."""
+    shape = (len(path.times), path.link_count, 7)
+    path.link_poses = np.array(path.link_values, dtype=float).reshape(shape)
     for position, target in path.tracked:
         path.max_error_m = max(path.max_error_m, float(np.linalg.norm(position - target)))
 
 
-def _contact_steps(found: list[tuple[float, tuple]]) -> list[ContactStep]:
-    """(time, getContactPoints' points) per step as ContactSteps: one array per column for
-    the whole episode, each step a view of its rows."""
-    points = [c for _, pts in found for c in pts]
-    positions = np.array([c[6] for c in points], dtype=float).reshape(-1, 3)
-    normals = np.array([c[7] for c in points], dtype=float).reshape(-1, 3)
-    forces = np.array([c[9] for c in points], dtype=float)
-    steps, at = [], 0
-    for t, pts in found:
-        end = at + len(pts)
-        steps.append(ContactStep(t, positions[at:end], normals[at:end], forces[at:end]))
-        at = end
-    return steps
+class _Contacts:
+    """The robot-object contacts of an episode's steps, kept as floats until the end."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.counts: list[int] = []
+        self.values: list[float] = []  # per point: position, normal, normal force
+
+    def add(self, t: float, pts: tuple) -> None:
+        """A step's getContactPoints (A the robot, B the object): on B, B towards A."""
+        self.times.append(t)
+        self.counts.append(len(pts))
+        values = self.values
+        for c in pts:
+            values += c[6]
+            values += c[7]
+            values.append(c[9])
+
+    def steps(self) -> list[ContactStep]:
+        """One ContactStep per step with contacts, its arrays views of one per column."""
+        rows = np.array(self.values, dtype=float).reshape(-1, 7)
+        positions, normals = (np.ascontiguousarray(rows[:, a : a + 3]) for a in (0, 3))
+        forces = np.ascontiguousarray(rows[:, 6])
+        steps, at = [], 0
+        for t, count in zip(self.times, self.counts, strict=True):
+            end = at + count
+            steps.append(ContactStep(t, positions[at:end], normals[at:end], forces[at:end]))
+            at = end
+        return steps
