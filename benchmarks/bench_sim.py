@@ -1,15 +1,17 @@
 """Speed of the simulated episodes, as ratios against baselines run in the same invocation.
 
 1. physics-only episode vs a raw PyBullet loop of the same scene, action and
-   step count (resetSimulation + load, IK + motor command + step each step;
-   each raw run replays the yaw and action our episode drew)        target <= 1.2x
+   step count (resetSimulation + load, the arm put at the start, IK + motor
+   command + step each step; each raw run replays the yaw, action and tool
+   orientation our episode ran)                                     target <= 1.1x
 2. episode with video vs that raw loop plus raw getCameraImage for the same
-   frame count                                                     target <= 1.3x
+   frame count                                                     target <= 1.0x
 3. --workers 2 vs --workers 1, episodes/s (physics only)           target >= 1.7x
 4. per action primitive (line, poke, sweep, grasp), physics-only episode vs
-   a raw PyBullet loop of the same motion (the primitive's per-step targets,
-   fingers and tool orientation from schemas/primitives.py's Primitive.plan, replayed
-   with IK + motor command + step)                                 target <= 1.2x
+   a raw PyBullet loop of the same motion (the primitive's per-step targets
+   and fingers from schemas/primitives.py's Primitive.plan, the episode's tool
+   orientation, the arm put at the start, then IK + motor command + step)
+                                                                   target <= 1.15x
 
 usage: python benchmarks/bench_sim.py [--episodes N] [--primitives-only]
 """
@@ -20,17 +22,19 @@ import argparse
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from affordlake.lake import Lake
-from affordlake.schemas.action_types import ACTION_TYPES, action_of
+from affordlake.schemas.action_types import ACTION_TYPES, GRASP, action_of
 from affordlake.schemas.primitives import primitive
+from affordlake.schemas.tool_orientation import TOOL_QUATS
 from affordlake.sim_logger.actions import frame_origin
 from affordlake.sim_logger.batch import Task, _Worker, simulate
 from affordlake.sim_logger.collision import collision_model
-from affordlake.sim_logger.episode import SimParams
+from affordlake.sim_logger.episode import SimParams, reach_error
 from affordlake.sim_logger.objects import default_catalog, select
 from affordlake.sim_logger.reader import read_metadata
 from affordlake.sim_logger.scene import build
@@ -42,8 +46,9 @@ def raw_loop(client, spec, model, params: SimParams, frames: bool, yaw: float, m
     """The same scene, motion and steps with nothing but PyBullet calls (no logging, no files).
 
     The motion is the episode's primitive (``meta``'s type and parameters):
-    its per-step targets, fingers and tool orientation from
-    ``schemas/primitives.py's Primitive.plan`` (a line's: start + (end - start) * k / n).
+    its per-step targets and fingers from ``schemas/primitives.py's Primitive.plan``
+    (a line's: start + (end - start) * k / n), with the tool pointing as the
+    episode's did (``params.tool_orientation``; a grasp's own turn).
     """
     import pybullet as p
 
@@ -56,9 +61,15 @@ def raw_loop(client, spec, model, params: SimParams, frames: bool, yaw: float, m
     action_type, values = action_of(meta)
     origin = frame_origin(params.action_frame, centroid)
     path = primitive(action_type).plan(values, origin, params.timestep, params.primitives)
+    if action_type != GRASP:  # the tool orientation the episode ran (a grasp turns its own)
+        path = replace(path, quat=TOOL_QUATS[params.tool_orientation])
     view, proj = params.camera.view_matrix(), params.camera.projection_matrix()
     motion, total = path.steps, path.steps + params.steps(params.settle_s)
     frame_every = int(round(1.0 / (params.fps * params.timestep)))
+    # the arm stands at the start, as an episode leaves it after its reach checks: from
+    # the parked arm it would still be swinging in when the motion starts, and miss the
+    # object the episode's motion pushes (a cheaper, different motion)
+    reach_error(robot, path.start, path.quat)
     robot.command(robot.ik(path.start, path.quat), float(path.fingers[0]))
     for _ in range(params.steps(params.pre_settle_s)):
         p.stepSimulation(physicsClientId=client)
@@ -111,13 +122,13 @@ def _paper_rows(tmp: Path, spec, model, models, episodes: int, reps: int) -> lis
     params = SimParams(video=False)
     worker = _Worker(tmp / "lake1", [spec], models, params)
     ours, raw, ratio = paired(worker, spec, model, params, range(episodes), frames=False)
-    rows.append(("physics-only episode / raw PyBullet loop", ours, raw, ratio, "<= 1.2"))
+    rows.append(("physics-only episode / raw PyBullet loop", ours, raw, ratio, "<= 1.1"))
 
     # 2. with video
     vparams = SimParams(video=True)
     vworker = _Worker(tmp / "lake2", [spec], models, vparams)
     ours_v, raw_v, ratio_v = paired(vworker, spec, model, vparams, range(reps), frames=True)
-    rows.append(("video episode / raw loop + getCameraImage", ours_v, raw_v, ratio_v, "<= 1.3"))
+    rows.append(("video episode / raw loop + getCameraImage", ours_v, raw_v, ratio_v, "<= 1.0"))
 
     # 3. workers
     n = 4 * episodes
@@ -172,7 +183,7 @@ def main() -> int:
                 tworker, spec, model, tparams, range(a.episodes), frames=False
             )
             name = f"{action_type} episode / raw loop of its motion"
-            rows.append((name, ours_t, raw_t, ratio_t, "<= 1.2"))
+            rows.append((name, ours_t, raw_t, ratio_t, "<= 1.15"))
 
         print(f"{'measure':44s} {'ours':>9s} {'baseline':>9s} {'ratio':>7s}  target")
         for name, x, y, r, target in rows:

@@ -263,11 +263,11 @@ class EpisodeRecord:
         }
 
     def contact_summary(self) -> dict:
-        forces = [float(c.forces.max()) for c in self.contacts if len(c.forces)]
+        forces = np.concatenate([c.forces for c in self.contacts]) if self.contacts else []
         return {
             "any_contact": bool(self.contacts),
             "first_contact_s": round(self.contacts[0].time_s, 6) if self.contacts else None,
-            "max_normal_force_n": max(forces) if forces else 0.0,
+            "max_normal_force_n": float(np.max(forces)) if len(forces) else 0.0,
             "contact_steps": len(self.contacts),
         }
 
