@@ -15,8 +15,10 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
+from collections.abc import Sequence
 from typing import IO
 
+import numpy as np
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -39,6 +41,11 @@ CHUNK_SIZE = 1024 * 1024  # mcap's default: a chunk closes once it is larger
 _MESSAGE = struct.Struct("<BQHIQQ")
 _MESSAGE_HEAD = 22  # the record's bytes before the data, after opcode and length
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries' length
+# _MESSAGE as a numpy record (packed: 31 bytes), to lay out many messages' heads at once
+_MESSAGE_RECORD = np.dtype(
+    [("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4")]
+    + [("log_time", "<u8"), ("publish_time", "<u8")]
+)
 
 
 class EpisodeMcapWriter:
@@ -115,6 +122,48 @@ class EpisodeMcapWriter:
         self._chunk_length += _MESSAGE.size + len(data)
         if self._chunk_length > CHUNK_SIZE:
             self._close_chunk()
+
+    def add_messages(
+        self, channel_ids: np.ndarray, log_times: np.ndarray, data: Sequence[bytes]
+    ) -> None:
+        """Messages in this order (channels registered already): what :meth:`add_message`
+        gives for each, with a few numpy calls per chunk."""
+        if not len(data):
+            return
+        sizes = np.fromiter(map(len, data), dtype=np.int64, count=len(data)) + _MESSAGE.size
+        ends = np.cumsum(sizes)
+        start = 0
+        while start < len(data):
+            before = int(ends[start - 1]) if start else 0
+            # the message that makes the chunk larger than CHUNK_SIZE is its last
+            over = np.searchsorted(ends, CHUNK_SIZE - self._chunk_length + before, side="right")
+            stop = min(int(over) + 1, len(data))
+            part = slice(start, stop)
+            self._add_run(channel_ids[part], log_times[part], data[part], sizes[part])
+            if self._chunk_length > CHUNK_SIZE:
+                self._close_chunk()
+            start = stop
+
+    def _add_run(self, channel_ids, log_times, data, sizes) -> None:
+        heads = np.zeros(len(data), _MESSAGE_RECORD)
+        heads["op"] = 5
+        heads["length"] = sizes - 9
+        heads["channel"] = channel_ids
+        heads["log_time"] = heads["publish_time"] = log_times
+        packed = heads.tobytes()
+        width = _MESSAGE.size
+        parts: list = [b""] * (2 * len(data))
+        parts[0::2] = [packed[i * width : (i + 1) * width] for i in range(len(data))]
+        parts[1::2] = data
+        self._parts += parts
+        offsets = self._chunk_length + np.cumsum(sizes) - sizes
+        log_times = np.asarray(log_times, dtype=np.int64)  # stacked with offsets: no floats
+        _, first = np.unique(channel_ids, return_index=True)
+        for channel_id in channel_ids[np.sort(first)].tolist():
+            mine = channel_ids == channel_id
+            entries = np.stack([log_times[mine], offsets[mine]], axis=1).ravel().tolist()
+            self._index.setdefault(channel_id, []).extend(entries)
+        self._chunk_length += int(sizes.sum())
 
     def _close_chunk(self) -> None:
         """The open chunk (if it has messages), compressed, then its message indexes."""

@@ -12,6 +12,7 @@ same bytes on every run. Files written before that start at 0 ns; the
 from __future__ import annotations
 
 import functools
+import itertools
 import struct
 from pathlib import Path
 
@@ -273,22 +274,22 @@ def _contact_clouds(steps: list[ContactStep], with_others: bool) -> list[bytes]:
     return out
 
 
-def _contact_events(steps, topic: str, fields, dt: float, end_s: float, order: int) -> list:
-    """Contacts each step they exist; an empty cloud at t = 0 and at the step after a
-    contact ends, so a viewer never keeps showing a stale contact."""
-    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-
+def _contact_events(steps, fields, dt: float, end_s: float) -> tuple[list[int], list[bytes]]:
+    """(times, PointClouds): contacts each step they exist; an empty cloud at t = 0 and at
+    the step after a contact ends, so a viewer never keeps showing a stale contact."""
     cloud = bulk_encode.CloudEncoder(_point_cloud(WORLD, fields, np.zeros((0, len(fields))), 0))
     clouds = _contact_clouds(steps, with_others=fields == SCENE_CONTACT_FIELDS)
-    events = [(T0_NS, order, topic, PointCloud, cloud.encode(T0_NS, b""))]
+    times, messages = [T0_NS], [cloud.encode(T0_NS, b"")]
     for i, (step, data) in enumerate(zip(steps, clouds, strict=True)):
         ns = _ns(step.time_s)
-        events.append((ns, order, topic, PointCloud, cloud.encode(ns, data)))
+        times.append(ns)
+        messages.append(cloud.encode(ns, data))
         nxt = steps[i + 1].time_s if i + 1 < len(steps) else None
         end = step.time_s + dt
         if (nxt is None or nxt > end + dt / 2) and end <= end_s + dt / 2:
-            events.append((_ns(end), order, topic, PointCloud, cloud.encode(_ns(end), b"")))
-    return events
+            times.append(_ns(end))
+            messages.append(cloud.encode(_ns(end), b""))
+    return times, messages
 
 
 ROS2_STRING_SCHEMA = "string data"  # std_msgs/msg/String, as a ros2msg schema
@@ -339,26 +340,27 @@ def write_episode_mcap(
     from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 
-    # (time, order within a time, topic, message class, encoded message): sorted, so the
-    # file is in time order.
+    # Blocks of messages, each (topic, message class, order within a time, times,
+    # encoded messages); sorted by (time, order), ties in this order: the file is in time
+    # order, as when the messages went in one by one.
     once = [
-        (T0_NS, 0, TOPIC_TF_STATIC, _static_transforms(rec)),
-        (T0_NS, 1, TOPIC_CALIBRATION, _calibration(rec)),
+        (TOPIC_TF_STATIC, 0, _static_transforms(rec)),
+        (TOPIC_CALIBRATION, 1, _calibration(rec)),
     ]
     if object_points is not None:
         cloud = _point_cloud(OBJECT_MESH_FRAME, ("x", "y", "z"), object_points, T0_NS)
-        once.append((T0_NS, 1, TOPIC_OBJECT_POINTS, cloud))
+        once.append((TOPIC_OBJECT_POINTS, 1, cloud))
     if object_mesh is not None:
-        once.append((T0_NS, 1, TOPIC_OBJECT_MESH, _object_scene(*object_mesh)))
-
+        once.append((TOPIC_OBJECT_MESH, 1, _object_scene(*object_mesh)))
     gripper = _point_cloud(EE_FRAME, ("x", "y", "z"), gripper_outline(), T0_NS)
-    once.append((T0_NS, 1, TOPIC_GRIPPER_POINTS, gripper))
+    once.append((TOPIC_GRIPPER_POINTS, 1, gripper))
     for d in rec.distractors:
         oid = d.spec.object_id
         cloud = _point_cloud(scene_mesh_frame(oid), ("x", "y", "z"), d.points, T0_NS)
-        once.append((T0_NS, 1, scene_points_topic(oid), cloud))
-    events = [(ns, o, topic, type(m), m.SerializeToString()) for ns, o, topic, m in once]
+        once.append((scene_points_topic(oid), 1, cloud))
+    blocks = [(topic, type(m), o, [T0_NS], [m.SerializeToString()]) for topic, o, m in once]
 
     # per pose sample, one message per topic, encoded for every sample at once
     times_ns = [_ns(t) for t in rec.times_s.tolist()]
@@ -371,29 +373,29 @@ def write_episode_mcap(
         frames.append((WORLD, scene_frame(d.spec.object_id)))
         poses.append(d.poses[:, None])
     transforms = bulk_encode.frame_transforms(frames, np.concatenate(poses, axis=1), times_ns)
-    per_sample = [(TOPIC_TF, FrameTransforms, transforms)]
+    blocks.append((TOPIC_TF, FrameTransforms, 2, times_ns, transforms))
     if rec.joint_positions is not None:
         states = bulk_encode.joint_states(
             JOINT_NAMES, rec.joint_positions, rec.joint_velocities, times_ns
         )
         commands = bulk_encode.joint_states(JOINT_NAMES, rec.joint_commands, None, times_ns)
-        per_sample += [
-            (TOPIC_JOINT_STATES, JointStates, states),
-            (TOPIC_JOINT_COMMANDS, JointStates, commands),
-        ]
-    for i, ns in enumerate(times_ns):
-        events += [(ns, 2, topic, cls, messages[i]) for topic, cls, messages in per_sample]
+        blocks.append((TOPIC_JOINT_STATES, JointStates, 2, times_ns, states))
+        blocks.append((TOPIC_JOINT_COMMANDS, JointStates, 2, times_ns, commands))
     dt, end_s = rec.params.timestep, rec.times_s[-1]
-    events += _contact_events(rec.contacts, TOPIC_CONTACTS, CONTACT_FIELDS, dt, end_s, 3)
-    for d in rec.distractors:
-        topic = scene_contacts_topic(d.spec.object_id)
-        events += _contact_events(d.contacts, topic, SCENE_CONTACT_FIELDS, dt, end_s, 3)
-    for t, data in zip(rec.frame_times_s, video_packets, strict=True):
-        ns = _ns(t)
+    contacts = [(TOPIC_CONTACTS, rec.contacts, CONTACT_FIELDS)]
+    contacts += [
+        (scene_contacts_topic(d.spec.object_id), d.contacts, SCENE_CONTACT_FIELDS)
+        for d in rec.distractors
+    ]
+    for topic, steps, fields in contacts:
+        blocks.append((topic, PointCloud, 3, *_contact_events(steps, fields, dt, end_s)))
+    video_times = [_ns(t) for t in rec.frame_times_s]
+    videos = []
+    for ns, data in zip(video_times, video_packets, strict=True):
         msg = CompressedVideo(frame_id=CAMERA_FRAME, data=data, format="h264")
         _stamp(msg.timestamp, ns)
-        events.append((ns, 4, TOPIC_VIDEO, CompressedVideo, msg.SerializeToString()))
-    events.sort(key=lambda e: (e[0], e[1]))
+        videos.append(msg.SerializeToString())
+    blocks.append((TOPIC_VIDEO, CompressedVideo, 4, video_times, videos))
 
     with atomic_open(Path(target), "wb") as f:
         writer = EpisodeMcapWriter(f, library=MCAP_LIBRARY)
@@ -404,16 +406,33 @@ def write_episode_mcap(
         )
         channel = writer.register_channel(TOPIC_ROBOT_DESCRIPTION, "cdr", schema)
         writer.add_message(channel, T0_NS, cdr_string(robot_description()))
-        channels: dict[str, int] = {}
-        add = writer.add_message
-        for ns, _, topic, cls, data in events:
-            channel = channels.get(topic)
-            if channel is None:
-                # as mcap_protobuf's Writer does: a schema per topic, at its first message
-                schema = writer.register_schema(cls.DESCRIPTOR.full_name, "protobuf", _schema(cls))
-                channel = channels[topic] = writer.register_channel(topic, "protobuf", schema)
-            add(channel, ns, data)
+        _write_blocks(writer, blocks)
         writer.finish()
+
+
+def _write_blocks(writer: EpisodeMcapWriter, blocks: list) -> None:
+    """The blocks' messages in (time, order) order, ties in block order; as mcap_protobuf's
+    Writer does, a schema and a channel per topic, registered at its first message."""
+    blocks = [b for b in blocks if b[3]]  # a topic with no message has no channel
+    lengths = [len(b[3]) for b in blocks]
+    times = np.concatenate([np.asarray(b[3], dtype=np.int64) for b in blocks])
+    orders = np.repeat([b[2] for b in blocks], lengths)
+    owner = np.repeat(np.arange(len(blocks)), lengths)
+    order = np.lexsort((orders, times))  # stable: ties keep block order
+    data = list(itertools.chain.from_iterable(b[4] for b in blocks))
+    data = [data[i] for i in order.tolist()]
+    times, owner = times[order], owner[order]
+    channels = np.zeros(len(blocks), dtype=np.int64)  # per block; 0: not registered yet
+    i = 0
+    while not channels.all():  # one by one up to the last topic's first message
+        b = int(owner[i])
+        if not channels[b]:
+            topic, cls = blocks[b][0], blocks[b][1]
+            schema = writer.register_schema(cls.DESCRIPTOR.full_name, "protobuf", _schema(cls))
+            channels[b] = writer.register_channel(topic, "protobuf", schema)
+        writer.add_message(int(channels[b]), int(times[i]), data[i])
+        i += 1
+    writer.add_messages(channels[owner[i:]], times[i:], data[i:])
 
 
 @functools.cache
