@@ -1,9 +1,10 @@
 """Where a physics-only episode's time goes, per action primitive: shares of cProfile time.
 
-The MCAP write is split per message type: /tf (every frame's pose per step),
-the two joint-state topics, the contact clouds, then ``write_message`` (every
-topic's serialisation and the MCAP records), the zstd chunks inside it, and the
-file's fsync and rename.
+The MCAP write is split per message type: /tf (every frame's pose per sample),
+the two joint-state topics, the contact clouds (each encoded for the whole
+episode at once), then the MCAP records (mcap_chunks.py: messages into chunks,
+indexes), the zstd chunks, and the file's fsync and rename. Contacts are split
+into PyBullet's per-step query and their conversion to arrays at the end.
 
 The counterpart of bench_sim.py's ratios: the raw loop does only stepping and
 IK, so the shares of the other parts (the MCAP write, pose logging, the
@@ -33,16 +34,16 @@ PARTS = {  # (file suffix, function) -> what it is
     ("", "<built-in method pybullet.stepSimulation>"): "stepSimulation",
     ("", "<built-in method pybullet.calculateInverseKinematics>"): "IK",
     ("mcap_writer.py", "write_episode_mcap"): "MCAP write",
-    # the MCAP write per message type (before issue 30: _transform, joint_states_message)
-    ("mcap_writer.py", "transforms_at"): "  /tf encode",
-    ("mcap_writer.py", "_transform"): "  /tf build (old)",
-    ("mcap_writer.py", "joints_at"): "  joints encode",
-    ("joint_states.py", "joint_states_message"): "  joints build (old)",
-    ("mcap_writer.py", "_contact_events"): "  contacts build",
-    ("mcap_protobuf/writer.py", "write_message"): "  write_message",
-    ("mcap/writer.py", "__finalize_chunk"): "  zstd chunks",
+    # the MCAP write per message type (issue 30: encoded in bulk, bulk_encode.py)
+    ("bulk_encode.py", "frame_transforms"): "  /tf encode",
+    ("bulk_encode.py", "joint_states"): "  joints encode",
+    ("mcap_writer.py", "_contact_events"): "  contacts encode",
+    ("mcap_writer.py", "_write_blocks"): "  MCAP records",
+    ("mcap_chunks.py", "_close_chunk"): "  zstd chunks",
     ("atomic.py", "atomic_open"): "  file (fsync, rename)",
     ("episode.py", "_log_pose"): "pose logging",
+    ("", "<built-in method pybullet.getContactPoints>"): "contact queries",
+    ("episode.py", "steps"): "contacts to arrays",
     ("episode.py", "_clear_action"): "draws and reach checks",
     ("scene.py", "build"): "scene build",
 }
