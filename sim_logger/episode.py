@@ -10,6 +10,7 @@ and times are simulated time, never the wall clock.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 
@@ -262,11 +263,11 @@ class EpisodeRecord:
         }
 
     def contact_summary(self) -> dict:
-        forces = [float(c.forces.max()) for c in self.contacts if len(c.forces)]
+        forces = np.concatenate([c.forces for c in self.contacts]) if self.contacts else []
         return {
             "any_contact": bool(self.contacts),
             "first_contact_s": round(self.contacts[0].time_s, 6) if self.contacts else None,
-            "max_normal_force_n": max(forces) if forces else 0.0,
+            "max_normal_force_n": float(np.max(forces)) if len(forces) else 0.0,
             "contact_steps": len(self.contacts),
         }
 
@@ -302,7 +303,12 @@ class _Trajectory:
     times: list[float] = field(default_factory=list)
     object_poses: list[tuple] = field(default_factory=list)
     ee_poses: list[tuple] = field(default_factory=list)
-    link_poses: list = field(default_factory=list)  # per sample: (len(robot.LINK_NAMES), 7)
+    # The links' poses, every sample's one after the other, as a flat list of floats: no
+    # PyBullet tuple outlives its sample (kept, they made the garbage collector run often).
+    link_values: list[float] = field(default_factory=list)
+    link_count: int = 0
+    link_poses: np.ndarray | None = None  # (N, len(robot.LINK_NAMES), 7), from link_values
+    tracked: list = field(default_factory=list)  # (tool point, its target) while moving
     joint_positions: list = field(default_factory=list)  # per sample: len(robot.JOINT_NAMES)
     joint_velocities: list = field(default_factory=list)
     joint_commands: list = field(default_factory=list)  # the targets sent at the sample's step
@@ -387,7 +393,7 @@ def run_episode(
         ee_max_error_m=path.max_error_m,
         mesh_from_centroid=np.concatenate([-model.mass.centroid, [0.0, 0.0, 0.0, 1.0]]),
         action_origin=origin,
-        link_poses=np.asarray(path.link_poses),
+        link_poses=path.link_poses,
         **path.joint_arrays(),
         distractors=_distractor_logs(others, path),
         action_type=action_type,
@@ -521,6 +527,7 @@ def _move(client, scene, path_plan: Plan, params: SimParams, renderer) -> _Traje
     frame_every = max(1, int(round(1.0 / (params.fps * params.timestep))))
     path = _Trajectory()
     path.scene_contacts = [[] for _ in scene.distractor_bodies]
+    found = _Contacts()
     for k in range(total + 1):
         t = k * params.timestep
         sample = k % pose_every == 0 or k == total
@@ -540,16 +547,11 @@ def _move(client, scene, path_plan: Plan, params: SimParams, renderer) -> _Traje
         p.stepSimulation(physicsClientId=client)
         pts = p.getContactPoints(robot.body, body, physicsClientId=client)
         if pts:
-            path.contacts.append(
-                ContactStep(
-                    time_s=(k + 1) * params.timestep,
-                    positions=np.array([c[6] for c in pts]),
-                    normals=np.array([c[7] for c in pts]),
-                    forces=np.array([c[9] for c in pts]),
-                )
-            )
+            found.add((k + 1) * params.timestep, pts)
         if scene.distractor_bodies:
             _log_scene_contacts(scene, path, (k + 1) * params.timestep)
+    path.contacts = found.steps()
+    _pose_arrays(path)
     return path
 
 
@@ -589,21 +591,27 @@ def _log_scene_contacts(scene, path: _Trajectory, t: float) -> None:
 
 
 def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: bool) -> None:
-    """One pose sample; the tracking error while moving; EpisodeFailure on a lost object."""
+    """One pose sample, kept as PyBullet gives it (arrays are made once, at the end:
+    :func:`_pose_arrays`); EpisodeFailure on a lost object."""
     import pybullet as p
 
     pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-    e_pos, e_orn = robot.ee_pose()
+    states = robot.frame_states()
+    ee = states[-1]
     path.times.append(t)
-    path.object_poses.append((*pos, *orn))
-    path.ee_poses.append((*e_pos, *e_orn))
-    path.link_poses.append(robot.link_poses())
+    path.object_poses.append(pos + orn)
+    path.ee_poses.append(ee[4] + ee[5])
+    links = path.link_values
+    for state in states[:-1]:
+        links += state[4]
+        links += state[5]
+    path.link_count = len(states) - 1
     positions, velocities = robot.joint_states()
     path.joint_positions.append(positions)
     path.joint_velocities.append(velocities)
     if moving:
-        path.max_error_m = max(path.max_error_m, float(np.linalg.norm(e_pos - target)))
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):
+        path.tracked.append((ee[4], target))
+    if not all(map(math.isfinite, pos + orn)):
         raise EpisodeFailure(f"NaN in the object pose at t={t:.3f}s")
     if pos[2] < 0.0:
         raise EpisodeFailure(
@@ -611,3 +619,43 @@ def _log_pose(client, robot, body, path: _Trajectory, t: float, target, moving: 
         )
     if abs(pos[0]) > 5.0 or abs(pos[1]) > 5.0:
         raise EpisodeFailure(f"object left the scene at t={t:.3f}s")
+
+
+def _pose_arrays(path: _Trajectory) -> None:
+    """The samples' link poses as (N, len(LINK_NAMES), 7), and the largest distance from
+    the tool point to its target while moving (as the per-sample numpy did it)."""
+    shape = (len(path.times), path.link_count, 7)
+    path.link_poses = np.array(path.link_values, dtype=float).reshape(shape)
+    for position, target in path.tracked:
+        path.max_error_m = max(path.max_error_m, float(np.linalg.norm(position - target)))
+
+
+class _Contacts:
+    """The robot-object contacts of an episode's steps, kept as floats until the end."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.counts: list[int] = []
+        self.values: list[float] = []  # per point: position, normal, normal force
+
+    def add(self, t: float, pts: tuple) -> None:
+        """A step's getContactPoints (A the robot, B the object): on B, B towards A."""
+        self.times.append(t)
+        self.counts.append(len(pts))
+        values = self.values
+        for c in pts:
+            values += c[6]
+            values += c[7]
+            values.append(c[9])
+
+    def steps(self) -> list[ContactStep]:
+        """One ContactStep per step with contacts, its arrays views of one per column."""
+        rows = np.array(self.values, dtype=float).reshape(-1, 7)
+        positions, normals = (np.ascontiguousarray(rows[:, a : a + 3]) for a in (0, 3))
+        forces = np.ascontiguousarray(rows[:, 6])
+        steps, at = [], 0
+        for t, count in zip(self.times, self.counts, strict=True):
+            end = at + count
+            steps.append(ContactStep(t, positions[at:end], normals[at:end], forces[at:end]))
+            at = end
+        return steps
