@@ -27,8 +27,10 @@ The cross-entropy method over rollouts, after a screening round:
    given, so ``run_episode`` draws a start clear of the object at its yaw,
    ``_clear_action``). The object's lake episodes are draws already run
    once (their recorded effects), ranked beside them. The best quarter of
-   the fresh draws' number (at least 2) replay their action at the other
-   yaws, a lake episode's rollout at its own yaw kept as its first. Why screen: where the label is rare among random
+   the fresh draws' number (at least 2; lake episodes at most half of them)
+   replay their action at the other yaws. A lake episode's recorded effect
+   promotes it but is not one of its scores: the classifier was fitted on
+   it, so its score there is in-sample. Why screen: where the label is rare among random
    actions (a can knocked over by 1 in 6), the few candidates a round of full
    three-yaw evaluations can afford often hold none that shows it, and the
    Gaussian then refits to actions that never come near it. Why the lake's
@@ -272,6 +274,16 @@ def plan_rounds(rollouts: int, yaws: int = YAWS, rounds: int = ROUNDS) -> RoundP
     return RoundPlan(screen, promote, tuple(per))
 
 
+def _promoted(ranked: np.ndarray, drawn: int, promote: int) -> np.ndarray:
+    """Round 0's promoted indices, best first: lake episodes (indices from ``drawn`` on) take
+    at most half the places, since their scores are in-sample; fresh draws the rest."""
+    lake = [i for i in ranked if i >= drawn][: promote // 2]
+    fresh = [i for i in ranked if i < drawn][: promote - len(lake)]
+    lake = [i for i in ranked if i >= drawn][: promote - len(fresh)]
+    chosen = set(lake) | set(fresh)
+    return np.array([i for i in ranked if i in chosen], dtype=int)
+
+
 def simulate_search(
     lake,
     model,
@@ -350,7 +362,8 @@ def simulate_search(
                 whole = np.isfinite(known[0]).all(axis=1) & np.isfinite(known[1]).all(axis=1)
                 actions = np.vstack([actions, known[0][whole]])
                 found = np.vstack([found, known[1][whole]])
-            best = np.argsort(-rated(actions, found), kind="stable")[: plan.promote]
+            ranked = np.argsort(-rated(actions, found), kind="stable")
+            best = _promoted(ranked, len(drawn), plan.promote)
             from_lake = int(np.sum(best >= len(drawn)))
             actions, found = actions[best], found[best]
             rest = effects_of(
@@ -358,7 +371,18 @@ def simulate_search(
             )
             bar.advance((plan.promote - len(best)) * (yaws - 1))  # draws with no start
             step = yaws - 1
-            score(actions, [[found[c], *rest[c * step : (c + 1) * step]] for c in range(len(best))])
+            score(
+                actions,
+                [
+                    # a lake episode's own effect promoted it but does not score it: the
+                    # classifier was fitted on it
+                    [
+                        *([found[c]] if best[c] < len(drawn) else []),
+                        *rest[c * step : (c + 1) * step],
+                    ]
+                    for c in range(len(best))
+                ],
+            )
             for n in plan.rounds:
                 if not candidates:
                     break

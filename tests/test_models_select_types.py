@@ -120,7 +120,7 @@ def test_select_action_simulates_grasps_in_their_own_volume(grasp_lake, capsys):
         assert len(a["action"]) == len(GRASP) and len(a["simulated_effect"]) == 7
         assert abs(a["action"][0]) <= g.xy_size / 2 + 1e-4
         assert g.z[0] - 1e-4 <= a["action"][2] <= g.z[1] + 1e-4
-        assert 0 <= a["probability"] <= 1 and len(a["rollout_scores"]) == 3
+        assert 0 <= a["probability"] <= 1 and len(a["rollout_scores"]) in (2, 3)
     assert len(_grasps(lake)) == EPISODES // 2  # nothing was written
 
 

@@ -101,7 +101,8 @@ def test_select_action_by_simulation_verifies_on_seeds_of_its_own(labelled, caps
     r = result["rollouts"]
     assert r["episodes"] == 6 and r["candidates"] == 2 and not r["written_to_lake"]
     for a in result["actions"]:
-        assert len(a["rollout_scores"]) == 3 and 0 <= a["probability"] <= 1
+        # 3 yaws; 2 for a lake episode's action (its recorded effect is not scored)
+        assert len(a["rollout_scores"]) in (2, 3) and 0 <= a["probability"] <= 1
         assert min(a["action"][2], a["action"][5]) >= FLOOR - 1e-9  # above the table clearance
     v = result["verify"]
     lake_seeds = set(run_sql(lake, "SELECT DISTINCT seed FROM episodes").column("seed").to_pylist())

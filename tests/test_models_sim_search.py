@@ -161,13 +161,16 @@ class LikeEpisode(PushedAlongX):
 
 def test_screening_ranks_the_objects_lake_episodes_beside_its_draws(tmp_path):
     """The lake's episodes of the object are draws already run once: the one whose effect
-    scores is promoted, runs at the other yaws, and keeps its lake effect as its first."""
+    scores is promoted and runs at the other yaws, but its lake effect, in-sample for the
+    classifier, is not one of its scores; lake episodes take at most half the places."""
     from affordlake.models.select import _episodes, search_box
     from affordlake.models.sim_search import plan_rounds, simulate_search
 
     lake = _lake(tmp_path, None, episodes=3)
     _, actions, effects, sim_params = _episodes(lake, PushedAlongX())
-    model = LikeEpisode(effect=tuple(effects[1]))
+    moved = int(np.argmax(np.linalg.norm(effects[:, :3], axis=1)))  # the one that moved it
+    assert np.linalg.norm(effects[moved, :3]) > 0.005
+    model = LikeEpisode(effect=tuple(effects[moved]))
     low, high = search_box(model, actions, sim_params[0])
     plan = plan_rounds(6)
     assert (plan.screen, plan.promote, plan.rounds) == (2, 2, ())
@@ -175,8 +178,9 @@ def test_screening_ranks_the_objects_lake_episodes_beside_its_draws(tmp_path):
         lake, model, "025_mug", "pushed", low, high, sim_params[0], rollouts=6,
         known=(actions, effects),
     )  # fmt: skip
-    assert found.rollouts == 6 and found.screened == 2 and found.from_lake >= 1
-    mine = [i for i, c in enumerate(found.candidates) if np.allclose(c, actions[1])]
-    assert len(mine) == 1 and found.scores[mine[0]][0] == pytest.approx(1.0)
-    assert len(found.scores[mine[0]]) == 3  # the lake's rollout and two new yaws
+    assert found.rollouts == 6 and found.screened == 2 and found.from_lake == 1
+    mine = [i for i, c in enumerate(found.candidates) if np.allclose(c, actions[moved])]
+    assert len(mine) == 1 and len(found.candidates) == 2
+    assert len(found.scores[mine[0]]) == 2  # two new yaws, not the lake's rollout
+    assert max(found.scores[mine[0]]) < 0.5  # another yaw, another effect
     assert len(list(lake.episode_files())) == 3  # nothing the search ran is in the lake
