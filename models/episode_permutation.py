@@ -29,7 +29,7 @@ from sklearn.base import clone
 from sklearn.metrics.pairwise import euclidean_distances
 
 from affordlake.models.collapse import DistinctRows, apply_rows, collapsible, fit_rows
-from affordlake.models.fold_kernels import kernel_svm
+from affordlake.models.fold_kernels import kernel_svm, precomputed_svc_scores
 from affordlake.models.validation import Splits, weighted_auroc
 
 PERMUTATION_SEED_TAG = 0xE915  # the permutations' stream, apart from the bootstrap's
@@ -121,7 +121,7 @@ class _KernelFold:
     V_test: np.ndarray
     scaled: bool  # behind a StandardScaler (the scale is refitted per order: weighted by answers)
     gamma: float
-    model: object  # the SVC on a precomputed kernel, refitted in place
+    svc: object  # the SVC, fitted on a precomputed kernel for each order
 
     @classmethod
     def of(cls, estimator, X: np.ndarray, episodes: EpisodeAnswers, k: int) -> _KernelFold:
@@ -134,7 +134,7 @@ class _KernelFold:
             V_test=X[episodes.first_row[test]],
             scaled=scaler is not None,
             gamma=svc.gamma,
-            model=clone(svc).set_params(kernel="precomputed"),
+            svc=svc,
         )
 
     def auroc(self, positive: np.ndarray, negative: np.ndarray) -> float:
@@ -151,8 +151,13 @@ class _KernelFold:
         at = np.r_[np.flatnonzero(pos), np.flatnonzero(neg)]
         labels = np.r_[np.ones(np.count_nonzero(pos)), np.zeros(np.count_nonzero(neg))]
         weights = np.r_[pos[pos > 0], neg[neg > 0]].astype(float)
-        self.model.fit(kernel[np.ix_(at, at)], labels, sample_weight=weights)
-        scores = self.model.decision_function(kernel_test[:, at])
+        scores = precomputed_svc_scores(
+            self.svc,
+            kernel.take(at, axis=0).take(at, axis=1),
+            labels,
+            weights,
+            kernel_test.take(at, axis=1),
+        )
         return float(
             weighted_auroc(
                 np.r_[np.ones(len(scores)), np.zeros(len(scores))],

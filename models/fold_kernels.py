@@ -7,6 +7,11 @@ computed once per fold, and each permuted fit is an SVC on the precomputed
 kernel of its collapsed rows: the problem the RBF SVC solves on the same
 rows, with kernel values equal to rounding (1e-16), at about half the cost
 per fit (``benchmarks/bench_train.py`` measures `train` with it).
+
+Each of those fits calls libsvm as ``SVC.fit`` and ``SVC.decision_function``
+call it (:func:`precomputed_svc_scores`), without their per-call input checks
+and parameter validation: about 2 ms a fit, most of a small lake's fit and a
+fixed cost the permutations pay thousands of times.
 """
 
 from __future__ import annotations
@@ -25,6 +30,11 @@ from affordlake.models.estimators import scaled_svc
 
 if TYPE_CHECKING:  # collapse.py imports this module
     from affordlake.models.collapse import DistinctRows
+
+try:  # libsvm as SVC calls it; the same fit and decision values, bit for bit (tested)
+    from sklearn.svm import _libsvm
+except ImportError:  # a scikit-learn that moved it: SVC's own fit and decision_function
+    _libsvm = None
 
 
 def kernel_svm(estimator) -> tuple[StandardScaler | None, SVC] | None:
@@ -100,9 +110,58 @@ class FoldKernel:
         """Decision values of the fold's test rows, the SVC fitted on its collapsed training rows."""
         keep, weights = distinct.collapse(train, y)
         at = np.searchsorted(self.train_vectors, distinct.inverse[keep])
+        scores = precomputed_svc_scores(
+            svc,
+            self.train.take(at, axis=0).take(at, axis=1),
+            np.asarray(y)[keep],
+            weights,
+            self.test.take(at, axis=1),
+        )
+        return scores[self.test_back]
+
+
+def precomputed_svc_scores(
+    svc: SVC, kernel: np.ndarray, y: np.ndarray, weights: np.ndarray, kernel_test: np.ndarray
+) -> np.ndarray:
+    """``clone(svc).set_params(kernel="precomputed").fit(kernel, y, sample_weight=weights)
+    .decision_function(kernel_test)``, the same numbers, without the per-call checks.
+
+    ``kernel`` (n, n) and ``kernel_test`` (t, n) are finite float64 C arrays (the
+    callers build them so); ``y`` holds two classes. A class-weighted SVC, or a
+    scikit-learn without ``_libsvm``, goes through SVC itself.
+    """
+    classes, y_index = np.unique(y, return_inverse=True)
+    if _libsvm is None or svc.class_weight is not None or len(classes) != 2:
         model = clone(svc).set_params(kernel="precomputed")
-        model.fit(self.train[np.ix_(at, at)], np.asarray(y)[keep], sample_weight=weights)
-        return model.decision_function(self.test[:, at])[self.test_back]
+        return model.fit(kernel, y, sample_weight=weights).decision_function(kernel_test)
+    common = dict(kernel="precomputed", degree=svc.degree, gamma=0.0, coef0=svc.coef0,
+                  cache_size=svc.cache_size)  # fmt: skip
+    _libsvm.set_verbosity_wrap(int(svc.verbose))  # global in libsvm: SVC sets it per fit too
+    support, vectors, n_support, dual_coef, intercept, prob_a, prob_b, status, _ = _libsvm.fit(
+        np.ascontiguousarray(kernel, dtype=np.float64),
+        y_index.reshape(-1).astype(np.float64),
+        svm_type=0,  # c_svc
+        tol=svc.tol,
+        C=svc.C,
+        nu=svc.nu,
+        epsilon=svc.epsilon,
+        class_weight=np.ones(2),  # compute_class_weight(None): SVC's class_weight_
+        sample_weight=np.asarray(weights, dtype=np.float64),
+        shrinking=int(svc.shrinking),
+        probability=0,
+        max_iter=svc.max_iter,
+        random_seed=0,  # used by libsvm for probability estimates only
+        **common,
+    )
+    if status != 0:  # max_iter reached: what SVC would warn about; let it
+        model = clone(svc).set_params(kernel="precomputed")
+        return model.fit(kernel, y, sample_weight=weights).decision_function(kernel_test)
+    values = _libsvm.decision_function(
+        np.ascontiguousarray(kernel_test, dtype=np.float64),
+        support, vectors, n_support, dual_coef, intercept, prob_a, prob_b,
+        svm_type=0, **common,
+    )  # fmt: skip
+    return -values.ravel()  # SVC flips a binary problem's sign (classes_[1] positive)
 
 
 def fold_mean_aurocs(

@@ -271,14 +271,37 @@ class EpisodeBootstrap:
         return self.counts[resamples][:, self.inverse]
 
     def auroc(self, y: np.ndarray, scores: np.ndarray) -> np.ndarray:
-        """(n_resamples,) AUROC of ``scores`` under each resample."""
+        """(n_resamples,) AUROC of ``scores`` under each resample.
+
+        Computed on one row per (episode, label, score) weighted by its rows:
+        an episode's answers share its scores, so a resample's cost follows
+        the episodes, not the answers. The weights are whole numbers, so every
+        sum in :func:`weighted_auroc` is exact and the AUROCs are those of the
+        rows, bit for bit.
+        """
+        episodes, labels, values, rows = self._collapsed(np.asarray(y) == 1, np.asarray(scores))
         n = len(self.counts)
         return np.concatenate(
             [
-                weighted_auroc(y, scores, self.row_weights(slice(i, i + self.CHUNK)))
+                weighted_auroc(labels, values, self.counts[i : i + self.CHUNK][:, episodes] * rows)
                 for i in range(0, n, self.CHUNK)
             ]
         )
+
+    def _collapsed(self, positive: np.ndarray, scores: np.ndarray):
+        """(episode, label, score, how many rows) of each distinct (episode, label, score)."""
+        order = np.lexsort((scores, positive, self.inverse))
+        episode, label, value = self.inverse[order], positive[order], scores[order]
+        starts = np.flatnonzero(
+            np.r_[
+                True,
+                (episode[1:] != episode[:-1])
+                | (label[1:] != label[:-1])
+                | (value[1:] != value[:-1]),
+            ]
+        )
+        rows = np.diff(np.r_[starts, len(order)]).astype(float)
+        return episode[starts], label[starts].astype(float), value[starts], rows
 
 
 def episode_resample_weights(groups: np.ndarray, n_resamples: int, seed: int) -> np.ndarray:

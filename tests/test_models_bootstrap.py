@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 from sklearn.metrics import roc_auc_score
 
-from affordlake.models.validation import episode_resample_weights, interval95, weighted_auroc
+from affordlake.models.validation import (
+    EpisodeBootstrap,
+    episode_resample_weights,
+    interval95,
+    weighted_auroc,
+)
 
 
 def _episodes(n_episodes: int, answers: int, seed: int = 0):
@@ -54,3 +59,21 @@ def test_interval_contains_the_estimate_and_narrows_with_more_episodes():
         widths.append(hi - lo)
     assert widths[0] > widths[1] > widths[2]
     assert widths[0] > 1.6 * widths[2]  # ~ 1/sqrt(n): 4x the episodes, half the width
+
+
+@pytest.mark.parametrize("scores_per", ["episode", "answer", "tied"])
+def test_resampled_aurocs_on_collapsed_rows_are_those_of_the_rows_bit_for_bit(scores_per):
+    """EpisodeBootstrap.auroc weighs one row per (episode, label, score): the same AUROCs as
+    every answer weighted by its episode's draws, exactly (whole-number weights)."""
+    rng = np.random.default_rng(7)
+    groups = rng.integers(0, 40, 400).astype(str)
+    y = rng.integers(0, 2, 400)
+    bootstrap = EpisodeBootstrap.draw(groups, 250, 0)
+    scores = {
+        "episode": rng.normal(size=40)[bootstrap.inverse],  # a grouped fold's scores
+        "answer": rng.normal(size=400),
+        "tied": np.round(rng.normal(size=400), 1),
+    }[scores_per]
+    by_rows = weighted_auroc(y, scores, bootstrap.row_weights())
+    assert np.array_equal(bootstrap.auroc(y, scores), by_rows, equal_nan=True)
+    assert np.isfinite(by_rows).all() and 0.3 < np.mean(by_rows) < 0.7

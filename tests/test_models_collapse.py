@@ -123,6 +123,30 @@ def test_a_folds_precomputed_kernel_gives_the_rbf_svms_decision_values(split_dat
     assert kernel_svm(approximate_svm(TIGHT, 0)) is None  # Nystroem: fitted as it is
 
 
+def test_libsvm_called_directly_gives_svcs_decision_values_bit_for_bit():
+    """precomputed_svc_scores skips SVC's checks, not its arithmetic: the same numbers exactly
+    (fails if a scikit-learn release changes how SVC calls libsvm)."""
+    from sklearn.svm import SVC
+
+    from affordlake.models.fold_kernels import precomputed_svc_scores
+
+    rng = np.random.default_rng(3)
+    V = rng.normal(size=(80, 5))
+    kernel = np.exp(-0.5 * ((V[:, None] - V[None]) ** 2).sum(-1))
+    labels = (V[:, 0] + rng.normal(size=80) > 0).astype(float)
+    weights = rng.integers(1, 6, 80).astype(float)
+    train, test = np.arange(60), np.arange(60, 80)
+    K, K_test = kernel[np.ix_(train, train)], kernel[np.ix_(test, train)]
+    for svc in (SVC(kernel="rbf", gamma=0.5), SVC(kernel="rbf", gamma=0.5, C=3.0, tol=1e-5)):
+        model = clone(svc).set_params(kernel="precomputed")
+        expected = model.fit(K, labels[train], sample_weight=weights[train]).decision_function(
+            K_test
+        )
+        fast = precomputed_svc_scores(svc, K, labels[train], weights[train], K_test)
+        assert np.array_equal(fast, expected)
+        assert len(np.unique(np.sign(fast))) == 2  # a real fit, not a constant
+
+
 @pytest.mark.slow
 def test_the_permutation_p_value_is_sklearns_on_the_same_permutations(split_data):
     X, y = split_data.X("effects"), split_data.y("push")
