@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn import config_context
 from sklearn.base import clone
-from sklearn.metrics.pairwise import euclidean_distances
 
 from affordlake.models.collapse import DistinctRows, apply_rows, collapsible, fit_rows
 from affordlake.models.fold_kernels import kernel_svm, precomputed_svc_scores
@@ -146,8 +145,8 @@ class _KernelFold:
         if self.scaled:  # distances do not move with the mean: only the scale matters
             scale = answer_weighted_scale(V_train, (pos + neg).astype(float))
             V_train, V_test = V_train / scale, V_test / scale
-        kernel = np.exp(-self.gamma * euclidean_distances(V_train, squared=True))
-        kernel_test = np.exp(-self.gamma * euclidean_distances(V_test, V_train, squared=True))
+        kernel = rbf_of(squared_distances(V_train), self.gamma)
+        kernel_test = rbf_of(squared_distances(V_test, V_train), self.gamma)
         at = np.r_[np.flatnonzero(pos), np.flatnonzero(neg)]
         labels = np.r_[np.ones(np.count_nonzero(pos)), np.zeros(np.count_nonzero(neg))]
         weights = np.r_[pos[pos > 0], neg[neg > 0]].astype(float)
@@ -165,6 +164,26 @@ class _KernelFold:
                 np.r_[positive[self.test], negative[self.test]].astype(float),
             )[0]
         )
+
+
+def squared_distances(A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
+    """``euclidean_distances(A, B, squared=True)`` on float64 arrays: its arithmetic, step
+    for step (the same bits), without its input checks (a fixed cost paid per order)."""
+    A_norms = np.einsum("ij,ij->i", A, A)[:, np.newaxis]
+    B_norms = A_norms.T if B is None else np.einsum("ij,ij->i", B, B)[np.newaxis, :]
+    distances = -2 * (A @ (A if B is None else B).T)
+    distances += A_norms
+    distances += B_norms
+    np.maximum(distances, 0, out=distances)
+    if B is None:
+        np.fill_diagonal(distances, 0)
+    return distances
+
+
+def rbf_of(squared: np.ndarray, gamma: float) -> np.ndarray:
+    """exp(-gamma d^2), in place."""
+    squared *= -gamma
+    return np.exp(squared, out=squared)
 
 
 def answer_weighted_scale(V: np.ndarray, answers: np.ndarray) -> np.ndarray:

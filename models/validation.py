@@ -16,6 +16,7 @@ problem, a cost that grows with episodes. Scores and AUROCs stay per answer.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +35,44 @@ MACRO_GRID = np.linspace(0.0, 1.0, 101)
 def make_splits(
     y: np.ndarray, groups: np.ndarray | None, n_splits: int, seed: int, grouped: bool = True
 ) -> Splits:
-    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False."""
+    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False.
+
+    Remembered per (labels, groups, n_splits, seed, grouped): `train` asks for
+    one label's grouped folds once per feature set and protocol, and
+    ``StratifiedGroupKFold`` costs a tenth of a second per call at 500
+    episodes. The folds' index arrays are read-only.
+    """
+    y = np.asarray(y)
+    key = (_digest(y), None if groups is None or not grouped else _digest(groups))
+    return _remembered_splits(key, n_splits, seed, grouped, y, groups)
+
+
+def _digest(values) -> tuple:
+    values = np.asarray(values)
+    if values.dtype == object:
+        values = values.astype(str)
+    data = np.ascontiguousarray(values)
+    return (data.dtype.str, data.shape, hashlib.blake2b(data.view(np.uint8)).hexdigest())
+
+
+_SPLITS: dict = {}  # key -> splits; a few labels per training run
+_SPLITS_KEPT = 64
+
+
+def _remembered_splits(key, n_splits: int, seed: int, grouped: bool, y, groups) -> Splits:
+    full = (*key, n_splits, seed, grouped)
+    if full not in _SPLITS:
+        if len(_SPLITS) >= _SPLITS_KEPT:
+            _SPLITS.pop(next(iter(_SPLITS)))  # the oldest
+        splits = _new_splits(y, groups, n_splits, seed, grouped)
+        for train, test in splits:
+            train.setflags(write=False)
+            test.setflags(write=False)
+        _SPLITS[full] = splits
+    return list(_SPLITS[full])
+
+
+def _new_splits(y, groups, n_splits: int, seed: int, grouped: bool) -> Splits:
     X = np.zeros((len(y), 1))
     if grouped:
         cv = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)

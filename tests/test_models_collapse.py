@@ -123,6 +123,25 @@ def test_a_folds_precomputed_kernel_gives_the_rbf_svms_decision_values(split_dat
     assert kernel_svm(approximate_svm(TIGHT, 0)) is None  # Nystroem: fitted as it is
 
 
+def test_folds_are_remembered_per_labels_and_groups(split_data):
+    """make_splits is asked for one label's folds once per feature set and protocol: the same
+    folds come back (read-only), and other labels, seeds or fold kinds get their own."""
+    from affordlake.models.validation import _new_splits
+
+    y, groups = split_data.y("push"), split_data.episode_ids
+    first, again = make_splits(y, groups, 4, 0), make_splits(y.copy(), groups.copy(), 4, 0)
+    assert all(a[0] is b[0] and a[1] is b[1] for a, b in zip(first, again, strict=True))
+    with pytest.raises(ValueError, match="read-only"):
+        first[0][0][0] = 0
+    shuffled = y[np.random.default_rng(0).permutation(len(y))]
+    for args in ((shuffled, groups, 4, 0, True), (y, groups, 4, 1, True), (y, groups, 4, 0, False)):
+        remembered, fresh = make_splits(*args), _new_splits(*args)
+        assert all(np.array_equal(a[1], b[1]) for a, b in zip(remembered, fresh, strict=True))
+        assert any(not np.array_equal(a[1], b[1]) for a, b in zip(first, fresh, strict=True))
+    for train, test in first:  # still grouped
+        assert not set(groups[train]) & set(groups[test])
+
+
 def test_libsvm_called_directly_gives_svcs_decision_values_bit_for_bit():
     """precomputed_svc_scores skips SVC's checks, not its arithmetic: the same numbers exactly
     (fails if a scikit-learn release changes how SVC calls libsvm)."""

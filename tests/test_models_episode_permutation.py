@@ -13,6 +13,7 @@ from affordlake.models.episode_permutation import (
     EpisodeAnswers,
     episode_permutation_p,
     fold_mean_aurocs,
+    squared_distances,
 )
 from affordlake.models.estimators import PRIMARY_PROTOCOL, SVMParams, protocol_svm
 from affordlake.models.validation import _fold_mean_auroc, distinct_rows, make_splits
@@ -66,6 +67,17 @@ def test_the_kernel_path_and_the_plain_fits_give_the_same_statistics():
     plain = fold_mean_aurocs(SVC(kernel="rbf", gamma=2), X, episodes, orders)
     np.testing.assert_allclose(fast, plain, atol=0.02)  # libsvm's tol, rows in another order
     assert fast[0] > 0.8 and abs(np.mean(fast[1:]) - 0.5) < 0.15
+
+
+def test_the_orders_squared_distances_are_sklearns_bit_for_bit():
+    """Each order's kernel skips euclidean_distances' checks, not its arithmetic."""
+    from sklearn.metrics.pairwise import euclidean_distances
+
+    rng = np.random.default_rng(0)
+    A, B = rng.normal(size=(50, 13)), rng.normal(size=(20, 13))
+    assert np.array_equal(squared_distances(A), euclidean_distances(A, squared=True))
+    assert np.array_equal(squared_distances(B, A), euclidean_distances(B, A, squared=True))
+    assert (np.diag(squared_distances(A)) == 0).all() and squared_distances(B, A).min() > 0
 
 
 def test_a_learnable_label_gets_the_smallest_p_value():
