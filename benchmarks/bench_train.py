@@ -112,12 +112,19 @@ def part2(demo: Path) -> bool:
     return wall < 60
 
 
+METRICS_OUT: Path | None = None  # --metrics-out: each timed train's metrics.json is kept here
+
+
 def _timed_train(lake: Path, params: TrainParams) -> tuple[float, float, dict, int]:
     """(CPU s, wall s, metrics, training rows) of one `train` in this process."""
     with tempfile.TemporaryDirectory() as tmp, threadpool_limits(1):
         cpu, wall = time.process_time(), time.perf_counter()
         result = train(lake, Path(tmp) / "model", params)
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+        if METRICS_OUT is not None and params.n_permutations:  # not the warm-up's
+            METRICS_OUT.mkdir(parents=True, exist_ok=True)
+            name = f"{lake.name}-{'collapsed' if params.collapse else 'rows'}.json"
+            (METRICS_OUT / name).write_bytes((Path(tmp) / "model" / "metrics.json").read_bytes())
     return cpu, wall, result.metrics, result.info["lake"]["training_rows"]
 
 
@@ -261,12 +268,16 @@ def main() -> int:
         "--old-lakes", type=int, help="part 3: the old path on the first K lakes only"
     )
     parser.add_argument("--blocks", type=Path, nargs="+", help="part 4: CPU s per block")
+    parser.add_argument("--metrics-out", type=Path,
+                        help="part 3: keep each train's metrics.json here (to compare two trees)")  # fmt: skip
     parser.add_argument("--no-variants", action="store_true",
                         help="part 3 without the variant protocols (raw units, tuned gamma)")  # fmt: skip
     args = parser.parse_args()
     if not (args.lake or args.demo_lake or args.train_lakes or args.blocks):
         parser.error("give --lake (part 1), --demo-lake (part 2), --train-lakes (part 3)"
                      " and/or --blocks (part 4)")  # fmt: skip
+    global METRICS_OUT
+    METRICS_OUT = args.metrics_out
     ok = True
     if args.lake:
         ok &= part1(args.lake, args.responses, args.labels)

@@ -138,8 +138,8 @@ def test_folds_are_remembered_per_labels_and_groups(split_data):
         remembered, fresh = make_splits(*args), _new_splits(*args)
         assert all(np.array_equal(a[1], b[1]) for a, b in zip(remembered, fresh, strict=True))
         assert any(not np.array_equal(a[1], b[1]) for a, b in zip(first, fresh, strict=True))
-    for train, test in first:  # still grouped
-        assert not set(groups[train]) & set(groups[test])
+    for rows, test in first:  # still grouped
+        assert not set(groups[rows]) & set(groups[test])
 
 
 def test_libsvm_called_directly_gives_svcs_decision_values_bit_for_bit():
