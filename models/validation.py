@@ -37,14 +37,30 @@ def make_splits(
 ) -> Splits:
     """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False.
 
-    Remembered per (labels, groups, n_splits, seed, grouped): `train` asks for
-    one label's grouped folds once per feature set and protocol, and
-    ``StratifiedGroupKFold`` costs a tenth of a second per call at 500
-    episodes. The folds' index arrays are read-only.
+    Remembered per (labels, groups, n_splits, seed, grouped), as each row's
+    test fold (a byte a row): `train` asks for one label's grouped folds once
+    per feature set and protocol, and ``StratifiedGroupKFold`` costs a tenth
+    of a second per call at 500 episodes.
     """
     y = np.asarray(y)
     key = (_digest(y), None if groups is None or not grouped else _digest(groups))
-    return _remembered_splits(key, n_splits, seed, grouped, y, groups)
+    key = (*key, n_splits, seed, grouped)
+    if key not in _FOLD_OF_ROW:
+        splits = _new_splits(y, groups, n_splits, seed, grouped)
+        fold = np.full(len(y), -1, dtype=np.int16)
+        for k, (_, test) in enumerate(splits):
+            fold[test] = k
+        if not _rebuilds(fold, splits):  # not k-fold (cannot happen with these splitters)
+            return splits
+        if len(_FOLD_OF_ROW) >= _FOLDS_KEPT:
+            _FOLD_OF_ROW.pop(next(iter(_FOLD_OF_ROW)))  # the oldest
+        _FOLD_OF_ROW[key] = fold
+    fold = _FOLD_OF_ROW[key]
+    return [(np.flatnonzero(fold != k), np.flatnonzero(fold == k)) for k in range(n_splits)]
+
+
+_FOLD_OF_ROW: dict = {}  # key -> each row's test fold; a few labels per training run
+_FOLDS_KEPT = 64
 
 
 def _digest(values) -> tuple:
@@ -55,21 +71,13 @@ def _digest(values) -> tuple:
     return (data.dtype.str, data.shape, hashlib.blake2b(data.view(np.uint8)).hexdigest())
 
 
-_SPLITS: dict = {}  # key -> splits; a few labels per training run
-_SPLITS_KEPT = 64
-
-
-def _remembered_splits(key, n_splits: int, seed: int, grouped: bool, y, groups) -> Splits:
-    full = (*key, n_splits, seed, grouped)
-    if full not in _SPLITS:
-        if len(_SPLITS) >= _SPLITS_KEPT:
-            _SPLITS.pop(next(iter(_SPLITS)))  # the oldest
-        splits = _new_splits(y, groups, n_splits, seed, grouped)
-        for train, test in splits:
-            train.setflags(write=False)
-            test.setflags(write=False)
-        _SPLITS[full] = splits
-    return list(_SPLITS[full])
+def _rebuilds(fold: np.ndarray, splits: Splits) -> bool:
+    """Whether each row's test fold gives back ``splits`` exactly (sorted k-fold indices)."""
+    return all(
+        np.array_equal(train, np.flatnonzero(fold != k))
+        and np.array_equal(test, np.flatnonzero(fold == k))
+        for k, (train, test) in enumerate(splits)
+    )
 
 
 def _new_splits(y, groups, n_splits: int, seed: int, grouped: bool) -> Splits:

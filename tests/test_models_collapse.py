@@ -124,15 +124,21 @@ def test_a_folds_precomputed_kernel_gives_the_rbf_svms_decision_values(split_dat
 
 
 def test_folds_are_remembered_per_labels_and_groups(split_data):
-    """make_splits is asked for one label's folds once per feature set and protocol: the same
-    folds come back (read-only), and other labels, seeds or fold kinds get their own."""
+    """make_splits is asked for one label's folds once per feature set and protocol: the
+    folds StratifiedGroupKFold made come back, and other labels, seeds or fold kinds get
+    their own."""
+    from affordlake.models import validation
     from affordlake.models.validation import _new_splits
 
     y, groups = split_data.y("push"), split_data.episode_ids
-    first, again = make_splits(y, groups, 4, 0), make_splits(y.copy(), groups.copy(), 4, 0)
-    assert all(a[0] is b[0] and a[1] is b[1] for a, b in zip(first, again, strict=True))
-    with pytest.raises(ValueError, match="read-only"):
-        first[0][0][0] = 0
+    first = make_splits(y, groups, 4, 0)
+    kept = len(validation._FOLD_OF_ROW)
+    first[0][1][:] = 0  # a caller's copy: changing it changes nothing remembered
+    again = make_splits(y.copy(), groups.copy(), 4, 0)
+    assert len(validation._FOLD_OF_ROW) == kept  # found, not made again
+    for a, b in zip(again, _new_splits(y, groups, 4, 0, True), strict=True):
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    first = again
     shuffled = y[np.random.default_rng(0).permutation(len(y))]
     for args in ((shuffled, groups, 4, 0, True), (y, groups, 4, 1, True), (y, groups, 4, 0, False)):
         remembered, fresh = make_splits(*args), _new_splits(*args)
