@@ -20,7 +20,8 @@ first), and how far the metrics moved: the largest |AUROC difference| in the
 grouped blocks (collapsed), in the paper's ungrouped block (kept on the old
 rows: 0), and p-values / canonical accuracies that differ. ``--permutations``
 (default 49, `train`'s) and ``--no-variants`` keep a run short; both paths
-get the same settings.
+get the same settings; ``--metrics-out DIR`` keeps each run's metrics.json
+(run it on two trees to compare them byte for byte).
 Target: the second lake (3,000 answers on 540 episodes) <= 2.5x the first (the
 demo lake), new path.
 
