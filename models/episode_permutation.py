@@ -26,10 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn import config_context
 from sklearn.base import clone
-from sklearn.metrics.pairwise import euclidean_distances
 
 from affordlake.models.collapse import DistinctRows, apply_rows, collapsible, fit_rows
-from affordlake.models.fold_kernels import kernel_svm
+from affordlake.models.fold_kernels import kernel_svm, precomputed_svc_scores
 from affordlake.models.validation import Splits, weighted_auroc
 
 PERMUTATION_SEED_TAG = 0xE915  # the permutations' stream, apart from the bootstrap's
@@ -121,7 +120,7 @@ class _KernelFold:
     V_test: np.ndarray
     scaled: bool  # behind a StandardScaler (the scale is refitted per order: weighted by answers)
     gamma: float
-    model: object  # the SVC on a precomputed kernel, refitted in place
+    svc: object  # the SVC, fitted on a precomputed kernel for each order
 
     @classmethod
     def of(cls, estimator, X: np.ndarray, episodes: EpisodeAnswers, k: int) -> _KernelFold:
@@ -134,7 +133,7 @@ class _KernelFold:
             V_test=X[episodes.first_row[test]],
             scaled=scaler is not None,
             gamma=svc.gamma,
-            model=clone(svc).set_params(kernel="precomputed"),
+            svc=svc,
         )
 
     def auroc(self, positive: np.ndarray, negative: np.ndarray) -> float:
@@ -146,13 +145,18 @@ class _KernelFold:
         if self.scaled:  # distances do not move with the mean: only the scale matters
             scale = answer_weighted_scale(V_train, (pos + neg).astype(float))
             V_train, V_test = V_train / scale, V_test / scale
-        kernel = np.exp(-self.gamma * euclidean_distances(V_train, squared=True))
-        kernel_test = np.exp(-self.gamma * euclidean_distances(V_test, V_train, squared=True))
+        kernel = rbf_of(squared_distances(V_train), self.gamma)
+        kernel_test = rbf_of(squared_distances(V_test, V_train), self.gamma)
         at = np.r_[np.flatnonzero(pos), np.flatnonzero(neg)]
         labels = np.r_[np.ones(np.count_nonzero(pos)), np.zeros(np.count_nonzero(neg))]
         weights = np.r_[pos[pos > 0], neg[neg > 0]].astype(float)
-        self.model.fit(kernel[np.ix_(at, at)], labels, sample_weight=weights)
-        scores = self.model.decision_function(kernel_test[:, at])
+        scores = precomputed_svc_scores(
+            self.svc,
+            kernel.take(at, axis=0).take(at, axis=1),
+            labels,
+            weights,
+            kernel_test.take(at, axis=1),
+        )
         return float(
             weighted_auroc(
                 np.r_[np.ones(len(scores)), np.zeros(len(scores))],
@@ -160,6 +164,26 @@ class _KernelFold:
                 np.r_[positive[self.test], negative[self.test]].astype(float),
             )[0]
         )
+
+
+def squared_distances(A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
+    """``euclidean_distances(A, B, squared=True)`` on float64 arrays: its arithmetic, step
+    for step (the same bits), without its input checks (a fixed cost paid per order)."""
+    A_norms = np.einsum("ij,ij->i", A, A)[:, np.newaxis]
+    B_norms = A_norms.T if B is None else np.einsum("ij,ij->i", B, B)[np.newaxis, :]
+    distances = -2 * (A @ (A if B is None else B).T)
+    distances += A_norms
+    distances += B_norms
+    np.maximum(distances, 0, out=distances)
+    if B is None:
+        np.fill_diagonal(distances, 0)
+    return distances
+
+
+def rbf_of(squared: np.ndarray, gamma: float) -> np.ndarray:
+    """exp(-gamma d^2), in place."""
+    squared *= -gamma
+    return np.exp(squared, out=squared)
 
 
 def answer_weighted_scale(V: np.ndarray, answers: np.ndarray) -> np.ndarray:

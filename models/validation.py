@@ -16,6 +16,7 @@ problem, a cost that grows with episodes. Scores and AUROCs stay per answer.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +35,52 @@ MACRO_GRID = np.linspace(0.0, 1.0, 101)
 def make_splits(
     y: np.ndarray, groups: np.ndarray | None, n_splits: int, seed: int, grouped: bool = True
 ) -> Splits:
-    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False."""
+    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False.
+
+    Remembered per (labels, groups, n_splits, seed, grouped), as each row's
+    test fold (a byte a row): `train` asks for one label's grouped folds once
+    per feature set and protocol, and ``StratifiedGroupKFold`` costs a tenth
+    of a second per call at 500 episodes.
+    """
+    y = np.asarray(y)
+    key = (_digest(y), None if groups is None or not grouped else _digest(groups))
+    key = (*key, n_splits, seed, grouped)
+    if key not in _FOLD_OF_ROW:
+        splits = _new_splits(y, groups, n_splits, seed, grouped)
+        fold = np.full(len(y), -1, dtype=np.int16)
+        for k, (_, test) in enumerate(splits):
+            fold[test] = k
+        if not _rebuilds(fold, splits):  # not k-fold (cannot happen with these splitters)
+            return splits
+        if len(_FOLD_OF_ROW) >= _FOLDS_KEPT:
+            _FOLD_OF_ROW.pop(next(iter(_FOLD_OF_ROW)))  # the oldest
+        _FOLD_OF_ROW[key] = fold
+    fold = _FOLD_OF_ROW[key]
+    return [(np.flatnonzero(fold != k), np.flatnonzero(fold == k)) for k in range(n_splits)]
+
+
+_FOLD_OF_ROW: dict = {}  # key -> each row's test fold; a few labels per training run
+_FOLDS_KEPT = 64
+
+
+def _digest(values) -> tuple:
+    values = np.asarray(values)
+    if values.dtype == object:
+        values = values.astype(str)
+    data = np.ascontiguousarray(values)
+    return (data.dtype.str, data.shape, hashlib.blake2b(data.view(np.uint8)).hexdigest())
+
+
+def _rebuilds(fold: np.ndarray, splits: Splits) -> bool:
+    """Whether each row's test fold gives back ``splits`` exactly (sorted k-fold indices)."""
+    return all(
+        np.array_equal(train, np.flatnonzero(fold != k))
+        and np.array_equal(test, np.flatnonzero(fold == k))
+        for k, (train, test) in enumerate(splits)
+    )
+
+
+def _new_splits(y, groups, n_splits: int, seed: int, grouped: bool) -> Splits:
     X = np.zeros((len(y), 1))
     if grouped:
         cv = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
@@ -271,14 +317,37 @@ class EpisodeBootstrap:
         return self.counts[resamples][:, self.inverse]
 
     def auroc(self, y: np.ndarray, scores: np.ndarray) -> np.ndarray:
-        """(n_resamples,) AUROC of ``scores`` under each resample."""
+        """(n_resamples,) AUROC of ``scores`` under each resample.
+
+        Computed on one row per (episode, label, score) weighted by its rows:
+        an episode's answers share its scores, so a resample's cost follows
+        the episodes, not the answers. The weights are whole numbers, so every
+        sum in :func:`weighted_auroc` is exact and the AUROCs are those of the
+        rows, bit for bit.
+        """
+        episodes, labels, values, rows = self._collapsed(np.asarray(y) == 1, np.asarray(scores))
         n = len(self.counts)
         return np.concatenate(
             [
-                weighted_auroc(y, scores, self.row_weights(slice(i, i + self.CHUNK)))
+                weighted_auroc(labels, values, self.counts[i : i + self.CHUNK][:, episodes] * rows)
                 for i in range(0, n, self.CHUNK)
             ]
         )
+
+    def _collapsed(self, positive: np.ndarray, scores: np.ndarray):
+        """(episode, label, score, how many rows) of each distinct (episode, label, score)."""
+        order = np.lexsort((scores, positive, self.inverse))
+        episode, label, value = self.inverse[order], positive[order], scores[order]
+        starts = np.flatnonzero(
+            np.r_[
+                True,
+                (episode[1:] != episode[:-1])
+                | (label[1:] != label[:-1])
+                | (value[1:] != value[:-1]),
+            ]
+        )
+        rows = np.diff(np.r_[starts, len(order)]).astype(float)
+        return episode[starts], label[starts].astype(float), value[starts], rows
 
 
 def episode_resample_weights(groups: np.ndarray, n_resamples: int, seed: int) -> np.ndarray:
