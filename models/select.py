@@ -222,7 +222,7 @@ def _by_simulation(
             "started": started,
             "yaws_per_candidate": YAWS,
             "screened": found.screened,
-            "screened_from_lake": int(known[0].shape[0]),
+            "screened_from_lake": found.lake_screened,
             "promoted_from_lake": found.from_lake,
             "candidates": len(found.candidates),
             "seed": found.seed,

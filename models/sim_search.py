@@ -119,6 +119,7 @@ class SimSearch:
     rollouts: int
     sim_params: dict  # the lake's, as the rollouts ran them
     screened: int = 0  # round 0's draws (only the promoted ones are candidates)
+    lake_screened: int = 0  # the object's lake episodes ranked beside the draws
     from_lake: int = 0  # promoted candidates that are lake episodes' actions
 
     def expected(self) -> np.ndarray:
@@ -277,10 +278,9 @@ def plan_rounds(rollouts: int, yaws: int = YAWS, rounds: int = ROUNDS) -> RoundP
 def _promoted(ranked: np.ndarray, drawn: int, promote: int) -> np.ndarray:
     """Round 0's promoted indices, best first: lake episodes (indices from ``drawn`` on) take
     at most half the places, since their scores are in-sample; fresh draws the rest."""
-    lake = [i for i in ranked if i >= drawn][: promote // 2]
-    fresh = [i for i in ranked if i < drawn][: promote - len(lake)]
-    lake = [i for i in ranked if i >= drawn][: promote - len(fresh)]
-    chosen = set(lake) | set(fresh)
+    lake = [i for i in ranked if i >= drawn]
+    fresh = [i for i in ranked if i < drawn][: promote - min(len(lake), promote // 2)]
+    chosen = set(fresh) | set(lake[: promote - len(fresh)])
     return np.array([i for i in ranked if i in chosen], dtype=int)
 
 
@@ -358,10 +358,12 @@ def simulate_search(
             drawn = [r for r in first if r.action is not None and r.effect is not None]
             actions = np.array([np.asarray(r.action)[pick] for r in drawn]).reshape(-1, len(pick))
             found = np.array([r.effect for r in drawn], float).reshape(-1, 7)
+            lake_screened = 0
             if known is not None:
                 whole = np.isfinite(known[0]).all(axis=1) & np.isfinite(known[1]).all(axis=1)
                 actions = np.vstack([actions, known[0][whole]])
                 found = np.vstack([found, known[1][whole]])
+                lake_screened = int(whole.sum())
             ranked = np.argsort(-rated(actions, found), kind="stable")
             best = _promoted(ranked, len(drawn), plan.promote)
             from_lake = int(np.sum(best >= len(drawn)))
@@ -409,5 +411,6 @@ def simulate_search(
         rollouts=next_index,
         sim_params=params.to_json(),
         screened=plan.screen,
+        lake_screened=lake_screened,
         from_lake=from_lake,
     )

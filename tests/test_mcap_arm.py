@@ -3,7 +3,6 @@ SceneUpdate, times on a fixed 2026 clock; and files of schema_version 4 still re
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import struct
@@ -13,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from frozen_writers import frozen_writer
 
 from affordlake.lake import Lake
 from affordlake.sim_logger.mcap_writer import (
@@ -26,7 +26,6 @@ from affordlake.sim_logger.reader import read_episode, read_metadata
 
 EPISODE = ("002_master_chef_can", "002_master_chef_can-s0-0001")
 SCREENSHOT_TOOL = Path(__file__).resolve().parents[2] / "shared" / "tools" / "rerun-screenshot.py"
-OLD_WRITER = Path(__file__).with_name("data") / "mcap_writer_schema4.py"
 
 
 def _path(sim_lake) -> Path:
@@ -110,10 +109,7 @@ def test_times_run_on_the_2026_clock(sim_lake):
 
 
 def _old_writer():
-    spec = importlib.util.spec_from_file_location("mcap_writer_schema4", OLD_WRITER)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return frozen_writer("mcap_writer_schema4")
 
 
 def test_a_schema_4_file_reads_as_it_did(sim_episode, tmp_path):

@@ -4,16 +4,15 @@ episodes against the writer before the change (kept verbatim in tests/data)."""
 
 from __future__ import annotations
 
-import importlib.util
 import io
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+from frozen_writers import frozen_writer
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
@@ -26,17 +25,13 @@ from affordlake.sim_logger.mcap_writer import (
     write_episode_mcap,
 )
 
-PROTOBUF_WRITER = Path(__file__).with_name("data") / "mcap_writer_protobuf.py"
 T0 = 1_767_225_600_000_000_000
 # times with and without nanoseconds, a second's start, 0 (an empty Timestamp), one < 2**21
 TIMES = [T0, T0 + 16_666_667, T0 + 999_999_999, T0 + 2_000_000_000, 0, 1_500_000]
 
 
 def _protobuf_writer():
-    spec = importlib.util.spec_from_file_location("mcap_writer_protobuf", PROTOBUF_WRITER)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return frozen_writer("mcap_writer_protobuf")
 
 
 def _stamp(message, t_ns: int) -> None:
