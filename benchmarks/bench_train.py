@@ -218,11 +218,12 @@ def _blocks(lake: Path, permutations: int) -> dict[str, float]:
     labels = top_labels(data, params.labels, params.n_splits)
     canonical = T.top_canonical(data, params.labels, params.n_splits)
     bootstrap = EpisodeBootstrap.draw(data.episode_ids, params.bootstrap, params.seed)
+    folds = T.label_folds(data, labels, params)  # made once per run, as `train` makes them
     valid = {"primary + permutations": (PRIMARY_PROTOCOL, True), "paper": (PAPER_PROTOCOL, False),
              **{name: (protocol, False) for name, protocol in VARIANTS.items()}}  # fmt: skip
     steps = {
         **{name: lambda p=p, perm=perm: T._valid_label_metrics(
-            data, labels, params, p, bootstrap, Bar(None, None), permute=perm)
+            data, labels, params, p, bootstrap, folds, Bar(None, None), permute=perm)
            for name, (p, perm) in valid.items()},
         "Table III (3 blocks)": lambda: [
             T._canonical_metrics(data, canonical, params, p)

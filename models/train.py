@@ -173,13 +173,13 @@ def _one_label(
     params: TrainParams,
     protocol: Protocol,
     permute: bool,
+    splits,
 ):
     """CV (and the permutation p-value) of one label on one feature set: a parallel task."""
     X, y = data.X(name), data.y(label)
     collapse = collapses(params, protocol)
     rows = svm_rows(data.episode_ids, collapse)
     estimator = protocol_svm(protocol, params.svm, rows, params.seed)
-    splits = make_splits(y, data.episode_ids, params.n_splits, params.seed, protocol.grouped)
     result = label_cv(estimator, X, y, splits, collapse)
     entry = result.to_json(DIGITS)
     entry["n_positive"] = int(y.sum())
@@ -201,6 +201,7 @@ def _valid_label_metrics(
     params: TrainParams,
     protocol: Protocol,
     bootstrap: EpisodeBootstrap,
+    folds: dict,
     bar: Bar,
     permute: bool = False,
 ) -> tuple[dict, dict]:
@@ -216,7 +217,10 @@ def _valid_label_metrics(
     tasks = [(name, label) for name in FEATURE_SETS for label in labels]
     done = []
     for result in Parallel(n_jobs=params.n_jobs, return_as="generator")(
-        delayed(_one_label)(data, name, label, params, protocol, permute) for name, label in tasks
+        delayed(_one_label)(
+            data, name, label, params, protocol, permute, folds[label, protocol.grouped]
+        )
+        for name, label in tasks
     ):
         done.append(result)
         bar.advance()
@@ -286,6 +290,21 @@ def evaluation_steps(labels: list[str], params: TrainParams) -> int:
     return per_block * (2 + len(variants)) + canonical_blocks
 
 
+def label_folds(
+    data: TrainingData, labels: list[str], params: TrainParams, kinds=(True, False)
+) -> dict:
+    """(label, grouped) -> that label's folds: the same for every feature set and protocol
+    of one fold kind, so made once (``StratifiedGroupKFold`` costs a tenth of a second a
+    call at 500 episodes)."""
+    return {
+        (label, grouped): make_splits(
+            data.y(label), data.episode_ids, params.n_splits, params.seed, grouped
+        )
+        for label in labels
+        for grouped in kinds
+    }
+
+
 def evaluate(
     data: TrainingData,
     labels: list[str],
@@ -302,6 +321,7 @@ def evaluate(
     """
     bar = bar or Bar(None, None)
     bootstrap = EpisodeBootstrap.draw(data.episode_ids, params.bootstrap, params.seed)
+    folds = label_folds(data, labels, params)
 
     def canonical_block(protocol: Protocol) -> dict:
         block = _canonical_metrics(data, canonical, params, protocol)
@@ -309,9 +329,11 @@ def evaluate(
         return block
 
     valid, thresholds = _valid_label_metrics(
-        data, labels, params, PRIMARY_PROTOCOL, bootstrap, bar, permute=True
+        data, labels, params, PRIMARY_PROTOCOL, bootstrap, folds, bar, permute=True
     )
-    paper_valid, _ = _valid_label_metrics(data, labels, params, PAPER_PROTOCOL, bootstrap, bar)
+    paper_valid, _ = _valid_label_metrics(
+        data, labels, params, PAPER_PROTOCOL, bootstrap, folds, bar
+    )
     metrics = {
         "valid_labels": valid,
         "canonical": canonical_block(PRIMARY_PROTOCOL),
@@ -323,7 +345,9 @@ def evaluate(
     if params.variants:
         metrics["variants"] = {}
         for name, protocol in VARIANTS.items():
-            valid_block, _ = _valid_label_metrics(data, labels, params, protocol, bootstrap, bar)
+            valid_block, _ = _valid_label_metrics(
+                data, labels, params, protocol, bootstrap, folds, bar
+            )
             entry = {"valid_labels": valid_block}
             if protocol.gamma != "tuned":  # Table III's models have no gamma search
                 entry["canonical"] = canonical_block(protocol)
@@ -338,14 +362,14 @@ def fit_final(data: TrainingData, labels: list[str], canonical: list[str], param
     n_fit = svm_rows(data.episode_ids, collapse)
     rows = np.isin(data.canonical, canonical)
     n_fit_canonical = svm_rows(data.episode_ids[rows], collapse, len(canonical))
+    folds = label_folds(data, labels, params, kinds=(PRIMARY_PROTOCOL.grouped,))
     for name in FEATURE_SETS:
         X = data.X(name)
         valid[name] = {}
         for label in labels:
-            y = data.y(label)
-            splits = make_splits(y, data.episode_ids, params.n_splits, params.seed)
+            splits = folds[label, PRIMARY_PROTOCOL.grouped]
             base = protocol_svm(PRIMARY_PROTOCOL, params.svm, n_fit, params.seed)
-            valid[name][label] = fit_calibrated(base, X, y, splits, collapse)
+            valid[name][label] = fit_calibrated(base, X, data.y(label), splits, collapse)
         X_canonical, y = X[rows], data.canonical[rows].astype(str)
         canon[name] = {}
         for model in CANONICAL_MODELS:

@@ -16,7 +16,6 @@ problem, a cost that grows with episodes. Scores and AUROCs stay per answer.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,52 +34,7 @@ MACRO_GRID = np.linspace(0.0, 1.0, 101)
 def make_splits(
     y: np.ndarray, groups: np.ndarray | None, n_splits: int, seed: int, grouped: bool = True
 ) -> Splits:
-    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False.
-
-    Remembered per (labels, groups, n_splits, seed, grouped), as each row's
-    test fold (a byte a row): `train` asks for one label's grouped folds once
-    per feature set and protocol, and ``StratifiedGroupKFold`` costs a tenth
-    of a second per call at 500 episodes.
-    """
-    y = np.asarray(y)
-    key = (_digest(y), None if groups is None or not grouped else _digest(groups))
-    key = (*key, n_splits, seed, grouped)
-    if key not in _FOLD_OF_ROW:
-        splits = _new_splits(y, groups, n_splits, seed, grouped)
-        fold = np.full(len(y), -1, dtype=np.int16)
-        for k, (_, test) in enumerate(splits):
-            fold[test] = k
-        if not _rebuilds(fold, splits):  # not k-fold (cannot happen with these splitters)
-            return splits
-        if len(_FOLD_OF_ROW) >= _FOLDS_KEPT:
-            _FOLD_OF_ROW.pop(next(iter(_FOLD_OF_ROW)))  # the oldest
-        _FOLD_OF_ROW[key] = fold
-    fold = _FOLD_OF_ROW[key]
-    return [(np.flatnonzero(fold != k), np.flatnonzero(fold == k)) for k in range(n_splits)]
-
-
-_FOLD_OF_ROW: dict = {}  # key -> each row's test fold; a few labels per training run
-_FOLDS_KEPT = 64
-
-
-def _digest(values) -> tuple:
-    values = np.asarray(values)
-    if values.dtype == object:
-        values = values.astype(str)
-    data = np.ascontiguousarray(values)
-    return (data.dtype.str, data.shape, hashlib.blake2b(data.view(np.uint8)).hexdigest())
-
-
-def _rebuilds(fold: np.ndarray, splits: Splits) -> bool:
-    """Whether each row's test fold gives back ``splits`` exactly (sorted k-fold indices)."""
-    return all(
-        np.array_equal(train, np.flatnonzero(fold != k))
-        and np.array_equal(test, np.flatnonzero(fold == k))
-        for k, (train, test) in enumerate(splits)
-    )
-
-
-def _new_splits(y, groups, n_splits: int, seed: int, grouped: bool) -> Splits:
+    """Stratified folds, grouped by ``groups`` (episode ids) unless ``grouped`` is False."""
     X = np.zeros((len(y), 1))
     if grouped:
         cv = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)

@@ -123,29 +123,22 @@ def test_a_folds_precomputed_kernel_gives_the_rbf_svms_decision_values(split_dat
     assert kernel_svm(approximate_svm(TIGHT, 0)) is None  # Nystroem: fitted as it is
 
 
-def test_folds_are_remembered_per_labels_and_groups(split_data):
-    """make_splits is asked for one label's folds once per feature set and protocol: the
-    folds StratifiedGroupKFold made come back, and other labels, seeds or fold kinds get
-    their own."""
-    from affordlake.models import validation
-    from affordlake.models.validation import _new_splits
+def test_each_labels_folds_are_made_once_per_fold_kind(split_data):
+    """evaluate's folds: one label's, per fold kind, are the folds make_splits makes (grouped
+    ones keep each episode in one fold), and other labels or kinds get their own."""
+    from affordlake.models.train import TrainParams, label_folds
 
-    y, groups = split_data.y("push"), split_data.episode_ids
-    first = make_splits(y, groups, 4, 0)
-    kept = len(validation._FOLD_OF_ROW)
-    first[0][1][:] = 0  # a caller's copy: changing it changes nothing remembered
-    again = make_splits(y.copy(), groups.copy(), 4, 0)
-    assert len(validation._FOLD_OF_ROW) == kept  # found, not made again
-    for a, b in zip(again, _new_splits(y, groups, 4, 0, True), strict=True):
-        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
-    first = again
-    shuffled = y[np.random.default_rng(0).permutation(len(y))]
-    for args in ((shuffled, groups, 4, 0, True), (y, groups, 4, 1, True), (y, groups, 4, 0, False)):
-        remembered, fresh = make_splits(*args), _new_splits(*args)
-        assert all(np.array_equal(a[1], b[1]) for a, b in zip(remembered, fresh, strict=True))
-        assert any(not np.array_equal(a[1], b[1]) for a, b in zip(first, fresh, strict=True))
-    for rows, test in first:  # still grouped
+    params = TrainParams()
+    groups = split_data.episode_ids
+    folds = label_folds(split_data, ["push", "tip"], params)
+    assert set(folds) == {("push", True), ("push", False), ("tip", True), ("tip", False)}
+    for (label, grouped), splits in folds.items():
+        fresh = make_splits(split_data.y(label), groups, params.n_splits, params.seed, grouped)
+        assert all(np.array_equal(a[1], b[1]) for a, b in zip(splits, fresh, strict=True))
+    for rows, test in folds["push", True]:
         assert not set(groups[rows]) & set(groups[test])
+    ungrouped = folds["push", False]
+    assert any(set(groups[rows]) & set(groups[test]) for rows, test in ungrouped)
 
 
 def test_libsvm_called_directly_gives_svcs_decision_values_bit_for_bit():
