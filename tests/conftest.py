@@ -23,11 +23,52 @@ YCB_SAMPLE = REPO.parent / "shared" / "ycb-sample"
 # a test that uses one is slow, so `make test-fast` leaves it to `make test`.
 SLOW_FIXTURES = {"sim_lake", "labelled_lake"}
 
+# One BLAS/OpenMP thread per xdist worker (and the commands it starts): `-n 2` already
+# gives each worker one of the 2 cores, and two threads per worker spin against each
+# other's (an SVD of 240 x 240 took 3x the CPU). Set before numpy loads OpenBLAS.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    import sys
+
+    if os.environ.get("PYTEST_XDIST_WORKER") and "numpy" in sys.modules:  # a plugin loaded it
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
+        if _uses_module_fixture(item) and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+def _uses_module_fixture(item: pytest.Item) -> bool:
+    """Whether ``item`` needs a module- or class-scoped fixture. `--dist loadgroup` spreads
+    ungrouped tests over the workers one by one, so every worker that ran one of the
+    module's tests built its fixture again (a survey behind a TLS proxy, nine collision
+    models, an episode): grouped, the module runs on one worker and builds it once."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(
+        fixture.scope in ("module", "class")
+        for defs in info.name2fixturedefs.values()
+        for fixture in defs
+    )
+
+
+def _run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The folder this whole run shares: under xdist each worker's basetemp is
+    <run>/popen-gwN, so <run>; without xdist basetemp is <run> itself (its parent
+    holds every earlier run)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
 
 
 @pytest.fixture(scope="session")
@@ -35,10 +76,7 @@ def sim_lake(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """9 objects x 2 episodes, seed 0, TinyRenderer, with video (about 30 s on 2 cores)."""
     from affordlake.sim_logger.batch import simulate
 
-    # Under xdist each worker's basetemp is <run>/popen-gwN: share <run>. Without
-    # xdist basetemp is <run> itself (its parent holds every earlier run).
-    base = tmp_path_factory.getbasetemp()
-    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    shared = _run_dir(tmp_path_factory)
     lake = shared / "sim_lake"
     done = shared / "sim_lake.done"
     with open(shared / "sim_lake.lock", "w") as lock:
@@ -71,8 +109,11 @@ def ycb_sample() -> Path:
 
 @pytest.fixture(scope="session")
 def sim_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A V-HACD cache folder shared by this worker's sim tests."""
-    return tmp_path_factory.mktemp("sim_cache")
+    """A V-HACD cache folder shared by this run's sim tests, across xdist workers: each
+    mesh is decomposed once per run, and its atomic writes make a race harmless."""
+    cache = _run_dir(tmp_path_factory) / "sim_cache"
+    cache.mkdir(exist_ok=True)
+    return cache
 
 
 @pytest.fixture(scope="session")

@@ -159,15 +159,15 @@ def test_an_episode_has_the_bytes_the_protobuf_writer_gave(sim_episode, tmp_path
     assert new == old
 
 
-def test_a_distractor_episode_has_the_bytes_the_protobuf_writer_gave(sim_episode, tmp_path):
+def test_a_distractor_episode_has_the_bytes_the_protobuf_writer_gave(
+    sim_episode, sim_cache, tmp_path
+):
     """Two distractors: their frames, hull points and contact clouds (with what they touch)."""
     from affordlake.sim_logger.collision import collision_model
     from affordlake.sim_logger.episode import SimParams, run_episode
     from affordlake.sim_logger.objects import default_catalog
 
-    specs = default_catalog()
-    cache = tmp_path / "cache"
-    pool = [(s, collision_model(s, cache)) for s in specs]
+    pool = [(s, collision_model(s, sim_cache)) for s in default_catalog()]
     spec, model = next(p for p in pool if p[0].object_id == "002_master_chef_can")
     params = SimParams(video=False, distractors=2)
     rec = run_episode(sim_episode.client, spec, model, 0, 0, params, pool=pool)
