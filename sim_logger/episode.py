@@ -286,13 +286,22 @@ def reach_error(
 
     PyBullet's IK takes a damped step from the current joints, so it is rerun
     from its own answer until it converges (~20 rounds from the parked arm).
+    The arm is left as ``Robot.reset`` of the last answer leaves it; the fingers
+    (which nothing moves meanwhile) are opened and the motors commanded once,
+    not each round: a sweep's re-draws run a few of these per draw.
     """
     err = float("inf")
-    for _ in range(iterations):
-        robot.reset(robot.ik(target, quat))
+    q = None
+    for i in range(iterations):
+        q = robot.ik(target, quat)
+        robot.place_arm(q)
+        if i == 0:
+            robot.open_fingers()
         err = float(np.linalg.norm(robot.ee_pose()[0] - target))
         if err < 5e-4:
             break
+    if q is not None:
+        robot.command(q)
     return err
 
 

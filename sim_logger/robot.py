@@ -69,6 +69,9 @@ ARM_FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # N m, the URDF's limit
 _REST = list(REST_POSE)
 _COMMANDED_JOINTS = [*ARM_JOINTS, *FINGER_JOINTS]
 _COMMAND_FORCES = [*ARM_FORCES, 20.0, 20.0]
+_ARM, _ARM_AT_REST = list(ARM_JOINTS), [[0.0]] * len(ARM_JOINTS)
+_FINGERS, _FINGERS_AT_REST = list(FINGER_JOINTS), [[0.0]] * len(FINGER_JOINTS)
+_FINGERS_OPEN = [[FINGER_OPEN]] * len(FINGER_JOINTS)
 
 
 @dataclass
@@ -126,13 +129,32 @@ class Robot:
 
     def reset(self, q: np.ndarray | tuple[float, ...]) -> None:
         """Teleport the arm (no dynamics) and hold the gripper open."""
+        self.place_arm(q)
+        self.open_fingers()
+        self.command(q)
+
+    def place_arm(self, q: np.ndarray | tuple[float, ...]) -> None:
+        """Teleport the arm joints to ``q`` at rest (no dynamics, motors untouched): one call,
+        the state the joints reset one by one gave."""
         import pybullet as p
 
-        for j, v in zip(ARM_JOINTS, q, strict=True):
-            p.resetJointState(self.body, j, float(v), physicsClientId=self.client)
-        for j in FINGER_JOINTS:
-            p.resetJointState(self.body, j, FINGER_OPEN, physicsClientId=self.client)
-        self.command(q)
+        if len(q) != len(ARM_JOINTS):
+            raise ValueError(f"{len(q)} joint values for the {len(ARM_JOINTS)} arm joints")
+        p.resetJointStatesMultiDof(
+            self.body,
+            _ARM,
+            [[float(v)] for v in q],
+            _ARM_AT_REST,
+            physicsClientId=self.client,
+        )
+
+    def open_fingers(self) -> None:
+        """Teleport the fingers open, at rest (motors untouched)."""
+        import pybullet as p
+
+        p.resetJointStatesMultiDof(
+            self.body, _FINGERS, _FINGERS_OPEN, _FINGERS_AT_REST, physicsClientId=self.client
+        )
 
     def command(self, q: np.ndarray | tuple[float, ...], fingers: float = FINGER_OPEN) -> None:
         """Position-control the arm to ``q`` and each finger to ``fingers`` (m; open default)."""
