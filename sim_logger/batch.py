@@ -42,7 +42,7 @@ from affordlake.sim_logger.objects import ObjectSpec, load_catalog, select
 from affordlake.sim_logger.reader import read_metadata
 from affordlake.sim_logger.render import Renderer
 from affordlake.sim_logger.scene import connect
-from affordlake.sim_logger.video_process import VideoEncoderError, VideoEncoderProcess
+from affordlake.sim_logger.video import encode_annexb, rgb_to_yuv420p, write_mp4
 
 
 @dataclass
@@ -111,27 +111,17 @@ class _Worker:
         self.renderer = (
             Renderer(self.client, params.camera, params.renderer) if params.video else None
         )
-        # the video is encoded in a child process while the episode renders its next frames
-        self.encoder = VideoEncoderProcess() if params.video else None
 
     def close(self) -> None:
         import pybullet as p
 
         p.disconnect(self.client)
-        if self.encoder is not None:
-            self.encoder.close()
 
     def run(self, task: Task) -> Outcome:
 
         spec, model = self.specs[task.object_id], self.models[task.object_id]
         eid = task.episode_id
         pool = [(s, self.models[oid]) for oid, s in self.specs.items()]
-        renderer = self.renderer
-        mp4 = self.lake.episode_video(task.object_id, eid)
-        if self.encoder is not None:
-            camera = self.params.camera
-            self.encoder.start(mp4, camera.width, camera.height, self.params.fps)
-            renderer = _EncodedFrames(self.renderer, self.encoder)
         try:
             rec = run_episode(
                 self.client,
@@ -140,44 +130,27 @@ class _Worker:
                 task.seed,
                 task.index,
                 self.params,
-                renderer,
+                self.renderer,
                 pool=pool if self.params.distractors else (),
             )
-        except VideoEncoderError:
-            raise  # as an encode error always did: not the episode's, the machine's
         except EpisodeFailure as exc:
-            self._abort_video()
             return Outcome(eid, "failed", str(exc))
         except Exception as exc:  # a PyBullet error must not stop the batch
-            self._abort_video()
             return Outcome(eid, "failed", f"{type(exc).__name__}: {exc}")
         video_rel = ""
         packets: list[bytes] = []
-        if self.encoder is not None:
-            packets = self.encoder.end()  # the MP4 is in place (atomic rename) when it returns
+        if self.params.video:
+            mp4 = self.lake.episode_video(task.object_id, eid)
+            planes = [rgb_to_yuv420p(f) for f in rec.frames]  # once, for both encodes
+            write_mp4(mp4, planes, self.params.fps)
             video_rel = self.lake.relative(mp4)
+            packets = encode_annexb(planes, self.params.fps)
         meta = episode_metadata(rec, spec.metadata(), video_rel, collision_metadata(model))
         points = np.concatenate(model.parts)  # so the 3D view shows the object moving
         mesh = (spec.mesh.vertices, spec.mesh.faces)
         target = self.lake.episode_mcap(task.object_id, eid)
         write_episode_mcap(target, rec, packets, meta, points, mesh)
         return Outcome(eid, "finished")
-
-    def _abort_video(self) -> None:
-        if self.encoder is not None:
-            self.encoder.abort()
-
-
-class _EncodedFrames:
-    """The worker's renderer, each frame also handed to the encoder process as it comes."""
-
-    def __init__(self, renderer: Renderer, encoder: VideoEncoderProcess) -> None:
-        self._renderer, self._encoder = renderer, encoder
-
-    def render(self) -> np.ndarray:
-        rgba = self._renderer.render_rgba()
-        self._encoder.add(rgba)
-        return rgba[:, :, :3]
 
 
 _WORKER: _Worker | None = None

@@ -77,10 +77,6 @@ class Renderer:
 
     def render(self) -> np.ndarray:
         """One (height, width, 3) uint8 frame."""
-        return self.render_rgba()[:, :, :3]
-
-    def render_rgba(self) -> np.ndarray:
-        """One (height, width, 4) uint8 frame as PyBullet gives it (C-contiguous)."""
         import pybullet as p
 
         c = self.camera
@@ -94,4 +90,4 @@ class Renderer:
             flags=p.ER_NO_SEGMENTATION_MASK,
             physicsClientId=self.client,
         )
-        return np.asarray(rgba, dtype=np.uint8).reshape(c.height, c.width, 4)
+        return np.asarray(rgba, dtype=np.uint8).reshape(c.height, c.width, 4)[:, :, :3]

@@ -63,100 +63,57 @@ X264_STREAM = {
 }
 
 
-class AnnexbEncoder:
-    """One H.264 access unit (Annex B) per frame, fed one frame at a time; keyframe every
-    second, headers repeated (:func:`encode_annexb`'s stream)."""
-
-    def __init__(self, width: int, height: int, fps: float) -> None:
-        import av
-
-        ctx = av.CodecContext.create("libx264", "w")
-        ctx.width, ctx.height = width, height
-        ctx.pix_fmt = "yuv420p"
-        ctx.time_base = Fraction(1, int(round(fps)))
-        ctx.framerate = Fraction(int(round(fps)), 1)
-        ctx.gop_size = int(round(fps))
-        ctx.thread_count = 1
-        ctx.options = dict(X264_STREAM, crf="23")
-        self._ctx = ctx
-        self._count = 0
-        self.packets: list[bytes] = []
-
-    def add(self, planes: np.ndarray) -> None:
-        self.packets.extend(bytes(pkt) for pkt in self._ctx.encode(_frame(planes, self._count)))
-        self._count += 1
-
-    def finish(self) -> list[bytes]:
-        self.packets.extend(bytes(pkt) for pkt in self._ctx.encode(None))
-        if len(self.packets) != self._count:
-            raise RuntimeError(f"x264 gave {len(self.packets)} packets for {self._count} frames")
-        return self.packets
-
-
 def encode_annexb(frames: list[np.ndarray], fps: float) -> list[bytes]:
     """One H.264 access unit (Annex B) per frame; keyframe every second, headers repeated.
 
     ``frames``: YUV 4:2:0 planes (:func:`rgb_to_yuv420p`), converted once for both encodes.
     """
+    import av
+
     if not frames:
         return []
-    encoder = AnnexbEncoder(*_size(frames[0]), fps)
-    for planes in frames:
-        encoder.add(planes)
-    return encoder.finish()
-
-
-class Mp4Encoder:
-    """An H.264 (yuv420p) MP4 with the index up front, into the file ``path``, fed one
-    frame at a time (:func:`write_mp4`'s file; ``close`` finishes it)."""
-
-    def __init__(self, path: Path, width: int, height: int, fps: float) -> None:
-        import av
-
-        self._out = av.open(str(path), "w", format="mp4", options={"movflags": "+faststart"})
-        try:
-            stream = self._out.add_stream("libx264", rate=int(round(fps)))
-            stream.width, stream.height = width, height
-            stream.pix_fmt = "yuv420p"
-            stream.codec_context.thread_count = 1
-            # No lookahead, B-frames or mb-tree (zerolatency): with them x264's
-            # output was seen to differ by a byte between two runs of the same
-            # frames in different processes; without them it never did.
-            stream.options = {
-                "tune": "zerolatency",
-                "preset": "veryfast",
-                "crf": "23",
-                "x264-params": "bframes=0:threads=1:sliced-threads=0",
-            }
-        except BaseException:
-            self._out.close()
-            raise
-        self._stream = stream
-        self._count = 0
-
-    def add(self, planes: np.ndarray) -> None:
-        for pkt in self._stream.encode(_frame(planes, self._count)):
-            self._out.mux(pkt)
-        self._count += 1
-
-    def close(self, flush: bool = True) -> None:
-        """Flush the encoder (unless abandoning the file) and close the container."""
-        try:
-            if flush:
-                for pkt in self._stream.encode(None):
-                    self._out.mux(pkt)
-        finally:
-            self._out.close()
+    w, h = _size(frames[0])
+    ctx = av.CodecContext.create("libx264", "w")
+    ctx.width, ctx.height = w, h
+    ctx.pix_fmt = "yuv420p"
+    ctx.time_base = Fraction(1, int(round(fps)))
+    ctx.framerate = Fraction(int(round(fps)), 1)
+    ctx.gop_size = int(round(fps))
+    ctx.thread_count = 1
+    ctx.options = dict(X264_STREAM, crf="23")
+    out: list[bytes] = []
+    for i, planes in enumerate(frames):
+        out.extend(bytes(pkt) for pkt in ctx.encode(_frame(planes, i)))
+    out.extend(bytes(pkt) for pkt in ctx.encode(None))
+    if len(out) != len(frames):
+        raise RuntimeError(f"x264 gave {len(out)} packets for {len(frames)} frames")
+    return out
 
 
 def write_mp4(target: Path, frames: list[np.ndarray], fps: float) -> None:
     """An H.264 (yuv420p) MP4 with the index up front, written atomically (YUV planes in)."""
-    with atomic_path(Path(target)) as tmp:
-        mp4 = Mp4Encoder(tmp, *_size(frames[0]), fps)
-        try:
-            for planes in frames:
-                mp4.add(planes)
-        except BaseException:
-            mp4.close(flush=False)
-            raise
-        mp4.close()
+    import av
+
+    w, h = _size(frames[0])
+    with (
+        atomic_path(Path(target)) as tmp,
+        av.open(str(tmp), "w", format="mp4", options={"movflags": "+faststart"}) as out,
+    ):
+        stream = out.add_stream("libx264", rate=int(round(fps)))
+        stream.width, stream.height = w, h
+        stream.pix_fmt = "yuv420p"
+        stream.codec_context.thread_count = 1
+        # No lookahead, B-frames or mb-tree (zerolatency): with them x264's
+        # output was seen to differ by a byte between two runs of the same
+        # frames in different processes; without them it never did.
+        stream.options = {
+            "tune": "zerolatency",
+            "preset": "veryfast",
+            "crf": "23",
+            "x264-params": "bframes=0:threads=1:sliced-threads=0",
+        }
+        for i, planes in enumerate(frames):
+            for pkt in stream.encode(_frame(planes, i)):
+                out.mux(pkt)
+        for pkt in stream.encode(None):
+            out.mux(pkt)
