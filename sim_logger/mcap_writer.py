@@ -102,6 +102,12 @@ def _ns(t: float) -> int:
     return LOG_TIME_ORIGIN_NS + int(round(t * 1e9))
 
 
+def _ns_all(times: np.ndarray) -> list[int]:
+    """:func:`_ns` of each time, at once (the same products and round-half-even)."""
+    scaled = np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64)
+    return (scaled + LOG_TIME_ORIGIN_NS).tolist()
+
+
 T0_NS = _ns(0.0)  # the start of the motion, as written
 
 
@@ -280,15 +286,19 @@ def _contact_events(steps, fields, dt: float, end_s: float) -> tuple[list[int], 
     cloud = bulk_encode.CloudEncoder(_point_cloud(WORLD, fields, np.zeros((0, len(fields))), 0))
     clouds = _contact_clouds(steps, with_others=fields == SCENE_CONTACT_FIELDS)
     times, messages = [T0_NS], [cloud.encode(T0_NS, b"")]
-    for i, (step, data) in enumerate(zip(steps, clouds, strict=True)):
-        ns = _ns(step.time_s)
+    if not steps:
+        return times, messages
+    at = np.array([step.time_s for step in steps])
+    ends = at + dt
+    following = np.append(at[1:], np.inf)  # the last step: no next contact
+    closes = ((following > ends + dt / 2) & (ends <= end_s + dt / 2)).tolist()
+    encode = cloud.encode
+    for ns, data, close, end_ns in zip(_ns_all(at), clouds, closes, _ns_all(ends), strict=True):
         times.append(ns)
-        messages.append(cloud.encode(ns, data))
-        nxt = steps[i + 1].time_s if i + 1 < len(steps) else None
-        end = step.time_s + dt
-        if (nxt is None or nxt > end + dt / 2) and end <= end_s + dt / 2:
-            times.append(_ns(end))
-            messages.append(cloud.encode(_ns(end), b""))
+        messages.append(encode(ns, data))
+        if close:
+            times.append(end_ns)
+            messages.append(encode(end_ns, b""))
     return times, messages
 
 
@@ -363,7 +373,7 @@ def write_episode_mcap(
     blocks = [(topic, type(m), o, [T0_NS], [m.SerializeToString()]) for topic, o, m in once]
 
     # per pose sample, one message per topic, encoded for every sample at once
-    times_ns = [_ns(t) for t in rec.times_s.tolist()]
+    times_ns = _ns_all(rec.times_s)
     frames = [(WORLD, OBJECT_FRAME), (WORLD, EE_FRAME)]
     poses = [rec.object_poses[:, None], rec.ee_poses[:, None]]
     if rec.link_poses is not None:
@@ -389,7 +399,7 @@ def write_episode_mcap(
     ]
     for topic, steps, fields in contacts:
         blocks.append((topic, PointCloud, 3, *_contact_events(steps, fields, dt, end_s)))
-    video_times = [_ns(t) for t in rec.frame_times_s]
+    video_times = _ns_all(rec.frame_times_s)
     videos = []
     for ns, data in zip(video_times, video_packets, strict=True):
         msg = CompressedVideo(frame_id=CAMERA_FRAME, data=data, format="h264")
