@@ -225,11 +225,11 @@ def _blocks(lake: Path, permutations: int) -> dict[str, float]:
         **{name: lambda p=p, perm=perm: T._valid_label_metrics(
             data, labels, params, p, bootstrap, folds, Bar(None, None), permute=perm)
            for name, (p, perm) in valid.items()},
-        "Table III (3 blocks)": lambda: [
-            T._canonical_metrics(data, canonical, params, p)
+        "Table III (3 blocks)": lambda cache={}: [  # one fold set per kind, as `train` keeps
+            T._canonical_metrics(data, canonical, params, p, cache)
             for p in (PRIMARY_PROTOCOL, PAPER_PROTOCOL, VARIANTS["raw_units"])
         ],
-        "final fits": lambda: T.fit_final(data, labels, canonical, params),
+        "final fits": lambda: T.fit_final(data, labels, canonical, params, folds),
     }  # fmt: skip
     seconds = {}
     with threadpool_limits(1):

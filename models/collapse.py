@@ -27,10 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import rankdata
 from sklearn.base import clone
-from sklearn.metrics import roc_auc_score
+from sklearn.kernel_approximation import Nystroem
 from sklearn.model_selection import GridSearchCV, ParameterGrid, StratifiedKFold
 from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
 
+from affordlake.models.answer_roc import answer_auroc
 from affordlake.models.estimators import scaled_svc
 from affordlake.models.fold_kernels import FoldDistances, kernel_svm
 
@@ -93,11 +95,60 @@ class DistinctRows:
         return rows[first], back.reshape(-1)
 
 
+def feature_map_steps(estimator) -> list | None:
+    """The steps of a Nystroem approximation (behind a StandardScaler or not, as
+    ``scaled(approximate_svm(...))`` nests them): [scaler?, Nystroem, final], else None."""
+    steps, current = [], estimator
+    while isinstance(current, Pipeline):
+        *head, (_, last) = current.steps
+        steps += [step for _, step in head]
+        current = last
+    steps.append(current)
+    rest = steps[1:] if len(steps) == 3 and isinstance(steps[0], StandardScaler) else steps
+    return steps if len(rest) == 2 and isinstance(rest[0], Nystroem) else None
+
+
+def mapped_rows(estimator, X: np.ndarray) -> DistinctRows | None:
+    """The rows' distinct vectors when ``estimator`` maps features row by row before a fit on
+    every row (the Nystroem approximation): :func:`fit_rows` maps each vector once."""
+    return DistinctRows.of(X) if feature_map_steps(estimator) is not None else None
+
+
+def _fit_feature_map_once(
+    estimator, X: np.ndarray, y: np.ndarray, rows: np.ndarray, vectors: DistinctRows
+):
+    """``estimator.fit(X[rows], y[rows])`` for a Nystroem pipeline, its feature map applied once
+    per distinct vector: the scaler and the Nystroem basis (sampled by row position) are fitted
+    on the rows as the Pipeline fits them, and the final classifier on every row, each row's
+    features those of its vector (a row's map does not depend on the other rows: the same
+    bits on one BLAS thread, tested)."""
+    *transformers, final = feature_map_steps(estimator)
+    *scaler, nystroem = transformers
+    Z = X[rows]
+    for step in scaler:  # elementwise: what fit_transform gives, cheap on every row
+        Z = step.fit(Z).transform(Z)
+    nystroem.fit(Z)  # its basis: rows drawn by position among all the rows
+    keep, back = vectors.once(rows)
+    Z_keep = X[keep]
+    for step in scaler:
+        Z_keep = step.transform(Z_keep)
+    final.fit(nystroem.transform(Z_keep)[back], np.asarray(y)[rows])
+    return estimator
+
+
 def fit_rows(
-    estimator, X: np.ndarray, y: np.ndarray, rows: np.ndarray, distinct: DistinctRows | None
+    estimator,
+    X: np.ndarray,
+    y: np.ndarray,
+    rows: np.ndarray,
+    distinct: DistinctRows | None,
+    vectors: DistinctRows | None = None,
 ):
     """``estimator`` fitted on ``rows``: collapsed to weighted distinct rows when ``distinct``
-    is given, else on the rows as they are (it is changed and returned)."""
+    is given, else on the rows as they are (it is changed and returned); ``vectors``
+    (:func:`mapped_rows`): a feature map computed once per distinct vector."""
+    if distinct is None and vectors is not None and feature_map_steps(estimator) is not None:
+        return _fit_feature_map_once(estimator, X, y, rows, vectors)
     if distinct is not None and isinstance(estimator, GridSearchCV):
         return tuned_fit(estimator, X, y, rows, distinct)
     keep, weights = (rows, None) if distinct is None else distinct.collapse(rows, y)
@@ -185,7 +236,7 @@ def tuned_fit(
                     clone(search.estimator).set_params(**params), X, y, rows[train], distinct
                 )
                 values = apply_rows(model, "decision_function", X, rows[test], distinct)
-            scores[i, j] = roc_auc_score(y[rows[test]], values)
+            scores[i, j] = answer_auroc(y[rows[test]], values)
     means = scores.mean(axis=1)
     best = int(np.argmin(rankdata(-means, method="min")))
     refit = fit_rows(clone(search.estimator).set_params(**candidates[best]), X, y, rows, distinct)

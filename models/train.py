@@ -250,11 +250,22 @@ def _valid_label_metrics(
 
 
 def _canonical_metrics(
-    data: TrainingData, canonical: list[str], params: TrainParams, protocol: Protocol
+    data: TrainingData,
+    canonical: list[str],
+    params: TrainParams,
+    protocol: Protocol,
+    folds: dict | None = None,
 ) -> dict:
+    """Table III under ``protocol``; ``folds`` (grouped -> splits) keeps the folds made, for
+    the next block of the same fold kind (they depend on the rows, the kind and the seed only)."""
     rows = np.isin(data.canonical, canonical)
     y = data.canonical[rows].astype(str)
-    splits = make_splits(y, data.episode_ids[rows], params.n_splits, params.seed, protocol.grouped)
+    folds = {} if folds is None else folds
+    if protocol.grouped not in folds:
+        folds[protocol.grouped] = make_splits(
+            y, data.episode_ids[rows], params.n_splits, params.seed, protocol.grouped
+        )
+    splits = folds[protocol.grouped]
     out: dict = {"protocol": protocol.to_json(params.svm, params.n_splits)}
     svm = replace(params.svm, gamma=float(protocol.gamma))
     collapse = collapses(params, protocol)
@@ -311,20 +322,23 @@ def evaluate(
     canonical: list[str],
     params: TrainParams,
     bar: Bar | None = None,
+    folds: dict | None = None,
 ):
     """metrics.json's content, and the per-label decision thresholds (the primary protocol).
 
     ``valid_labels``/``canonical``: the paper's protocol with folds grouped by
     episode (permutation p-values here); ``paper_protocol``: Sec. V-C exactly
     (ungrouped folds); ``variants``: raw units, and gamma tuned by inner CV.
-    ``bar`` advances :func:`evaluation_steps` times.
+    ``bar`` advances :func:`evaluation_steps` times. ``folds``: :func:`label_folds`'s, when
+    the caller has them (``train`` makes them once for this and :func:`fit_final`).
     """
     bar = bar or Bar(None, None)
     bootstrap = EpisodeBootstrap.draw(data.episode_ids, params.bootstrap, params.seed)
-    folds = label_folds(data, labels, params)
+    folds = label_folds(data, labels, params) if folds is None else folds
+    canonical_folds: dict = {}  # Table III's, per fold kind: made once for its blocks
 
     def canonical_block(protocol: Protocol) -> dict:
-        block = _canonical_metrics(data, canonical, params, protocol)
+        block = _canonical_metrics(data, canonical, params, protocol, canonical_folds)
         bar.advance()
         return block
 
@@ -355,14 +369,24 @@ def evaluate(
     return metrics, thresholds
 
 
-def fit_final(data: TrainingData, labels: list[str], canonical: list[str], params: TrainParams):
-    """The models on all rows, under the primary protocol: calibrated per-label SVMs, Table III's."""
+def fit_final(
+    data: TrainingData,
+    labels: list[str],
+    canonical: list[str],
+    params: TrainParams,
+    folds: dict | None = None,
+):
+    """The models on all rows, under the primary protocol: calibrated per-label SVMs, Table III's.
+
+    ``folds``: :func:`label_folds`'s (the calibration's are the primary protocol's folds).
+    """
     valid, canon = {}, {}
     collapse = collapses(params, PRIMARY_PROTOCOL)
     n_fit = svm_rows(data.episode_ids, collapse)
     rows = np.isin(data.canonical, canonical)
     n_fit_canonical = svm_rows(data.episode_ids[rows], collapse, len(canonical))
-    folds = label_folds(data, labels, params, kinds=(PRIMARY_PROTOCOL.grouped,))
+    if folds is None:
+        folds = label_folds(data, labels, params, kinds=(PRIMARY_PROTOCOL.grouped,))
     for name in FEATURE_SETS:
         X = data.X(name)
         valid[name] = {}
@@ -478,13 +502,14 @@ def train(
     steps = evaluation_steps(labels, params) + 1
     if other.get("params"):
         steps += evaluation_steps(labels, other["params"])
+    folds = label_folds(data, labels, params)  # made once: the evaluation's and the final fits'
     with progress_bar("training", steps, progress) as bar:
-        metrics, thresholds = evaluate(data, labels, canonical, params, bar)
+        metrics, thresholds = evaluate(data, labels, canonical, params, bar, folds)
         metrics = {"quality_policy": params.quality_policy, **metrics}
         metrics["other_quality_policy"] = other_policy_metrics(
             other, metrics, labels, canonical, bar
         )
-        valid, canon = fit_final(data, labels, canonical, params)
+        valid, canon = fit_final(data, labels, canonical, params, folds)
         bar.advance()
     info = {
         "format": MODEL_FORMAT,

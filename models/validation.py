@@ -20,11 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.base import clone
-from sklearn.metrics import accuracy_score, roc_auc_score, roc_curve
+from sklearn.metrics import accuracy_score, roc_auc_score
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, permutation_test_score
 from sklearn.utils import check_random_state
 
-from affordlake.models.collapse import DistinctRows, apply_rows, collapsible, fit_rows
+from affordlake.models.answer_roc import answer_roc, curve_auc
+from affordlake.models.collapse import (
+    DistinctRows,
+    apply_rows,
+    collapsible,
+    fit_rows,
+    mapped_rows,
+)
 from affordlake.models.fold_kernels import fold_mean_aurocs, kernel_svm
 
 Splits = list[tuple[np.ndarray, np.ndarray]]
@@ -84,23 +91,29 @@ def label_cv(
 ) -> LabelCV:
     """Fit a clone per fold on its training rows; score its test rows."""
     distinct = distinct_rows(estimator, X, collapse)
+    vectors = None if distinct is not None else mapped_rows(estimator, X)
     scores = np.full(len(y), np.nan)
     fold_auroc, fold_tpr, fitted = [], [], []
     for train, test in splits:
-        model = fit_rows(clone(estimator), X, y, train, distinct)
-        scores[test] = apply_rows(model, "decision_function", X, test, distinct)
+        model = fit_rows(clone(estimator), X, y, train, distinct, vectors)
+        scores[test] = apply_rows(
+            model, "decision_function", X, test, distinct if distinct is not None else vectors
+        )
         fitted.append(model)
         both = len(np.unique(y[test])) == 2
-        fold_auroc.append(roc_auc_score(y[test], scores[test]) if both else np.nan)
-        fold_tpr.append(
-            grid_roc(y[test], scores[test]) if both else np.full(len(MACRO_GRID), np.nan)
-        )
-    fpr, tpr, thresholds = roc_curve(y, scores)
+        if both:
+            fold_fpr, fold_tpr_, _ = answer_roc(y[test], scores[test])
+            fold_auroc.append(curve_auc(fold_fpr, fold_tpr_))
+            fold_tpr.append(grid_of(fold_fpr, fold_tpr_))
+        else:
+            fold_auroc.append(np.nan)
+            fold_tpr.append(np.full(len(MACRO_GRID), np.nan))
+    fpr, tpr, thresholds = answer_roc(y, scores)
     best = int(np.argmax(tpr - fpr))
     threshold = float(thresholds[best]) if np.isfinite(thresholds[best]) else float(scores.max())
     return LabelCV(
         scores=scores,
-        auroc=float(roc_auc_score(y, scores)),
+        auroc=curve_auc(fpr, tpr),
         fold_auroc=[float(a) for a in fold_auroc],
         fpr=fpr,
         tpr=tpr,
@@ -113,7 +126,12 @@ def label_cv(
 def grid_roc(y: np.ndarray, scores: np.ndarray) -> np.ndarray:
     """One ROC curve's true positive rate on MACRO_GRID (0 at fpr 0, as sklearn's example
     of averaged k-fold curves), so curves of different folds and labels can be averaged."""
-    fpr, tpr, _ = roc_curve(y, scores)
+    fpr, tpr, _ = answer_roc(y, scores)
+    return grid_of(fpr, tpr)
+
+
+def grid_of(fpr: np.ndarray, tpr: np.ndarray) -> np.ndarray:
+    """:func:`grid_roc` of a curve already drawn."""
     on_grid = np.interp(MACRO_GRID, fpr, tpr)
     on_grid[0] = 0.0
     return on_grid
@@ -230,10 +248,13 @@ def canonical_accuracy(
 ) -> float:
     """Accuracy of out-of-fold predictions (each row predicted by the fold that held it out)."""
     distinct = distinct_rows(estimator, X, collapse)
+    vectors = None if distinct is not None else mapped_rows(estimator, X)
     predicted = np.empty(len(y), dtype=object)
     for train, test in splits:
-        model = fit_rows(clone(estimator), X, y, train, distinct)
-        predicted[test] = apply_rows(model, "predict", X, test, distinct)
+        model = fit_rows(clone(estimator), X, y, train, distinct, vectors)
+        predicted[test] = apply_rows(
+            model, "predict", X, test, distinct if distinct is not None else vectors
+        )
     return float(accuracy_score(y.astype(str), predicted.astype(str)))
 
 

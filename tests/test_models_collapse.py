@@ -219,6 +219,48 @@ def test_what_does_not_collapse_keeps_one_row_per_answer(split_data):
     )
 
 
+def test_nystroem_maps_each_vector_once_and_fits_every_row(split_data):
+    """The approximation stays on one row per answer (its basis sampled among them, its
+    classifier fitted on each); only its feature map is computed once per distinct vector.
+    A row's map is the same arithmetic whatever rows come with it, but BLAS may block a
+    batch differently, and the map (the basis kernel to the power -1/2) amplifies that: the
+    values agree to 1e-10 here, not always to the bit."""
+    from threadpoolctl import threadpool_limits
+
+    from affordlake.models.collapse import apply_rows, mapped_rows
+
+    X, y = split_data.X("combined"), split_data.y("push")
+    params = SVMParams()
+    assert mapped_rows(exact_svm(params), X) is None
+    for grouped in (True, False):
+        splits = make_splits(y, split_data.episode_ids, 4, 0, grouped)
+        for base in (approximate_svm(params, 0), scaled(approximate_svm(params, 0), "standard")):
+            vectors = mapped_rows(base, X)
+            assert vectors is not None and vectors.n_distinct == 80
+            with threadpool_limits(1):
+                for rows, test in splits:
+                    plain = clone(base).fit(X[rows], y[rows])
+                    mapped = fit_rows(clone(base), X, y, rows, None, vectors)
+                    np.testing.assert_allclose(
+                        mapped.decision_function(X), plain.decision_function(X), rtol=0, atol=1e-8
+                    )
+                    np.testing.assert_allclose(
+                        apply_rows(mapped, "decision_function", X, test, vectors),
+                        plain.decision_function(X[test]),
+                        rtol=0,
+                        atol=1e-8,
+                    )
+    canonical_y = split_data.canonical.astype(str)
+    splits = make_splits(canonical_y, split_data.episode_ids, 4, 0, False)
+    svm = canonical_model("svm", params, 0, n_rows=10**6, scaling="standard")
+    assert mapped_rows(svm, X) is not None
+    with threadpool_limits(1):
+        for rows, _ in splits:
+            plain = clone(svm).fit(X[rows], canonical_y[rows])
+            mapped = fit_rows(clone(svm), X, canonical_y, rows, None, mapped_rows(svm, X))
+            assert np.array_equal(mapped.predict(X), plain.predict(X))
+
+
 def test_the_gamma_search_on_collapsed_rows_chooses_as_gridsearchcv(split_data):
     """The same inner folds and chosen gammas; inner AUROCs only up to the margin ties.
 
