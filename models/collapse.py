@@ -137,18 +137,13 @@ def _fit_feature_map_once(
 
 
 def fit_rows(
-    estimator,
-    X: np.ndarray,
-    y: np.ndarray,
-    rows: np.ndarray,
-    distinct: DistinctRows | None,
-    vectors: DistinctRows | None = None,
+    estimator, X: np.ndarray, y: np.ndarray, rows: np.ndarray, distinct: DistinctRows | None
 ):
-    """``estimator`` fitted on ``rows``: collapsed to weighted distinct rows when ``distinct``
-    is given, else on the rows as they are (it is changed and returned); ``vectors``
-    (:func:`mapped_rows`): a feature map computed once per distinct vector."""
-    if distinct is None and vectors is not None and feature_map_steps(estimator) is not None:
-        return _fit_feature_map_once(estimator, X, y, rows, vectors)
+    """``estimator`` fitted on ``rows`` (it is changed and returned). With ``distinct``: a
+    collapsible estimator on weighted distinct rows, a Nystroem pipeline on every row with
+    its feature map computed once per distinct vector; without: on the rows as they are."""
+    if distinct is not None and feature_map_steps(estimator) is not None:
+        return _fit_feature_map_once(estimator, X, y, rows, distinct)
     if distinct is not None and isinstance(estimator, GridSearchCV):
         return tuned_fit(estimator, X, y, rows, distinct)
     keep, weights = (rows, None) if distinct is None else distinct.collapse(rows, y)

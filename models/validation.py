@@ -86,25 +86,29 @@ def distinct_rows(estimator, X: np.ndarray, collapse: bool) -> DistinctRows | No
     return DistinctRows.of(X) if collapse and collapsible(estimator) else None
 
 
+def fold_rows(estimator, X: np.ndarray, collapse: bool) -> DistinctRows | None:
+    """The distinct vectors cross-validation fits and scores ``estimator`` on: collapsed
+    (:func:`distinct_rows`), or each mapped once by a Nystroem pipeline (``mapped_rows``)."""
+    distinct = distinct_rows(estimator, X, collapse)
+    return distinct if distinct is not None else mapped_rows(estimator, X)
+
+
 def label_cv(
     estimator, X: np.ndarray, y: np.ndarray, splits: Splits, collapse: bool = True
 ) -> LabelCV:
     """Fit a clone per fold on its training rows; score its test rows."""
-    distinct = distinct_rows(estimator, X, collapse)
-    vectors = None if distinct is not None else mapped_rows(estimator, X)
+    distinct = fold_rows(estimator, X, collapse)
     scores = np.full(len(y), np.nan)
     fold_auroc, fold_tpr, fitted = [], [], []
     for train, test in splits:
-        model = fit_rows(clone(estimator), X, y, train, distinct, vectors)
-        scores[test] = apply_rows(
-            model, "decision_function", X, test, distinct if distinct is not None else vectors
-        )
+        model = fit_rows(clone(estimator), X, y, train, distinct)
+        scores[test] = apply_rows(model, "decision_function", X, test, distinct)
         fitted.append(model)
         both = len(np.unique(y[test])) == 2
         if both:
-            fold_fpr, fold_tpr_, _ = answer_roc(y[test], scores[test])
-            fold_auroc.append(curve_auc(fold_fpr, fold_tpr_))
-            fold_tpr.append(grid_of(fold_fpr, fold_tpr_))
+            curve_fpr, curve_tpr, _ = answer_roc(y[test], scores[test])
+            fold_auroc.append(curve_auc(curve_fpr, curve_tpr))
+            fold_tpr.append(grid_roc(curve_fpr, curve_tpr))
         else:
             fold_auroc.append(np.nan)
             fold_tpr.append(np.full(len(MACRO_GRID), np.nan))
@@ -123,15 +127,9 @@ def label_cv(
     )
 
 
-def grid_roc(y: np.ndarray, scores: np.ndarray) -> np.ndarray:
+def grid_roc(fpr: np.ndarray, tpr: np.ndarray) -> np.ndarray:
     """One ROC curve's true positive rate on MACRO_GRID (0 at fpr 0, as sklearn's example
     of averaged k-fold curves), so curves of different folds and labels can be averaged."""
-    fpr, tpr, _ = answer_roc(y, scores)
-    return grid_of(fpr, tpr)
-
-
-def grid_of(fpr: np.ndarray, tpr: np.ndarray) -> np.ndarray:
-    """:func:`grid_roc` of a curve already drawn."""
     on_grid = np.interp(MACRO_GRID, fpr, tpr)
     on_grid[0] = 0.0
     return on_grid
@@ -247,14 +245,11 @@ def canonical_accuracy(
     estimator, X: np.ndarray, y: np.ndarray, splits: Splits, collapse: bool = True
 ) -> float:
     """Accuracy of out-of-fold predictions (each row predicted by the fold that held it out)."""
-    distinct = distinct_rows(estimator, X, collapse)
-    vectors = None if distinct is not None else mapped_rows(estimator, X)
+    distinct = fold_rows(estimator, X, collapse)
     predicted = np.empty(len(y), dtype=object)
     for train, test in splits:
-        model = fit_rows(clone(estimator), X, y, train, distinct, vectors)
-        predicted[test] = apply_rows(
-            model, "predict", X, test, distinct if distinct is not None else vectors
-        )
+        model = fit_rows(clone(estimator), X, y, train, distinct)
+        predicted[test] = apply_rows(model, "predict", X, test, distinct)
     return float(accuracy_score(y.astype(str), predicted.astype(str)))
 
 

@@ -240,7 +240,7 @@ def test_nystroem_maps_each_vector_once_and_fits_every_row(split_data):
             with threadpool_limits(1):
                 for rows, test in splits:
                     plain = clone(base).fit(X[rows], y[rows])
-                    mapped = fit_rows(clone(base), X, y, rows, None, vectors)
+                    mapped = fit_rows(clone(base), X, y, rows, vectors)
                     np.testing.assert_allclose(
                         mapped.decision_function(X), plain.decision_function(X), rtol=0, atol=1e-8
                     )
@@ -257,7 +257,7 @@ def test_nystroem_maps_each_vector_once_and_fits_every_row(split_data):
     with threadpool_limits(1):
         for rows, _ in splits:
             plain = clone(svm).fit(X[rows], canonical_y[rows])
-            mapped = fit_rows(clone(svm), X, canonical_y, rows, None, mapped_rows(svm, X))
+            mapped = fit_rows(clone(svm), X, canonical_y, rows, mapped_rows(svm, X))
             assert np.array_equal(mapped.predict(X), plain.predict(X))
 
 
