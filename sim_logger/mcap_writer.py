@@ -97,18 +97,13 @@ def scene_points_topic(object_id: str) -> str:
     return f"/{SCENE_PREFIX}{object_id}/points"
 
 
-def _ns(t: float) -> int:
-    """Simulated time ``t`` (s) as a time in the file (ns on the log clock)."""
-    return LOG_TIME_ORIGIN_NS + int(round(t * 1e9))
-
-
-def _ns_all(times: np.ndarray) -> list[int]:
-    """:func:`_ns` of each time, at once (the same products and round-half-even)."""
+def _ns(times) -> list[int]:
+    """Simulated times (s) as times in the file (ns on the log clock, rounded half to even)."""
     scaled = np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64)
     return (scaled + LOG_TIME_ORIGIN_NS).tolist()
 
 
-T0_NS = _ns(0.0)  # the start of the motion, as written
+T0_NS = _ns([0.0])[0]  # the start of the motion, as written
 
 
 def _stamp(msg_ts, t_ns: int) -> None:
@@ -293,7 +288,7 @@ def _contact_events(steps, fields, dt: float, end_s: float) -> tuple[list[int], 
     following = np.append(at[1:], np.inf)  # the last step: no next contact
     closes = ((following > ends + dt / 2) & (ends <= end_s + dt / 2)).tolist()
     encode = cloud.encode
-    for ns, data, close, end_ns in zip(_ns_all(at), clouds, closes, _ns_all(ends), strict=True):
+    for ns, data, close, end_ns in zip(_ns(at), clouds, closes, _ns(ends), strict=True):
         times.append(ns)
         messages.append(encode(ns, data))
         if close:
@@ -373,7 +368,7 @@ def write_episode_mcap(
     blocks = [(topic, type(m), o, [T0_NS], [m.SerializeToString()]) for topic, o, m in once]
 
     # per pose sample, one message per topic, encoded for every sample at once
-    times_ns = _ns_all(rec.times_s)
+    times_ns = _ns(rec.times_s)
     frames = [(WORLD, OBJECT_FRAME), (WORLD, EE_FRAME)]
     poses = [rec.object_poses[:, None], rec.ee_poses[:, None]]
     if rec.link_poses is not None:
@@ -399,7 +394,7 @@ def write_episode_mcap(
     ]
     for topic, steps, fields in contacts:
         blocks.append((topic, PointCloud, 3, *_contact_events(steps, fields, dt, end_s)))
-    video_times = _ns_all(rec.frame_times_s)
+    video_times = _ns(rec.frame_times_s)
     videos = []
     for ns, data in zip(video_times, video_packets, strict=True):
         msg = CompressedVideo(frame_id=CAMERA_FRAME, data=data, format="h264")
