@@ -221,14 +221,17 @@ def _blocks(lake: Path, permutations: int) -> dict[str, float]:
     folds = T.label_folds(data, labels, params)  # made once per run, as `train` makes them
     valid = {"primary + permutations": (PRIMARY_PROTOCOL, True), "paper": (PAPER_PROTOCOL, False),
              **{name: (protocol, False) for name, protocol in VARIANTS.items()}}  # fmt: skip
+
+    def table_iii() -> list[dict]:
+        made: dict = {}  # one fold set per kind for the three blocks, as `evaluate` keeps
+        return [T._canonical_metrics(data, canonical, params, p, made)
+                for p in (PRIMARY_PROTOCOL, PAPER_PROTOCOL, VARIANTS["raw_units"])]  # fmt: skip
+
     steps = {
         **{name: lambda p=p, perm=perm: T._valid_label_metrics(
             data, labels, params, p, bootstrap, folds, Bar(None, None), permute=perm)
            for name, (p, perm) in valid.items()},
-        "Table III (3 blocks)": lambda cache={}: [  # one fold set per kind, as `train` keeps
-            T._canonical_metrics(data, canonical, params, p, cache)
-            for p in (PRIMARY_PROTOCOL, PAPER_PROTOCOL, VARIANTS["raw_units"])
-        ],
+        "Table III (3 blocks)": table_iii,
         "final fits": lambda: T.fit_final(data, labels, canonical, params, folds),
     }  # fmt: skip
     seconds = {}

@@ -31,15 +31,6 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
         os.environ.setdefault(_var, "1")
 
 
-def pytest_configure(config: pytest.Config) -> None:
-    import sys
-
-    if os.environ.get("PYTEST_XDIST_WORKER") and "numpy" in sys.modules:  # a plugin loaded it
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-
-
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
